@@ -30,12 +30,73 @@ pub struct Servo {
     table: [u8; TABLE_BYTES],
     registered: Option<(u16, Vec<u8>)>,
     profile: Profile,
+    /// Seconds since the last packet addressed to this servo (for Bus Watchdog).
+    since_packet_s: f64,
+    goal_written: bool,
 }
 
-/// A control-table value from its little-endian bytes (1 and 2 bytes unsigned, 4 signed).
-fn decode(b: &[u8]) -> i64 {
+/// Where the servo's output shaft is (from the physics), in the servo's own ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Shaft {
+    /// Position, ticks (not yet quantised).
+    pub position_ticks: f64,
+    /// Velocity, ticks per second.
+    pub velocity_ticks_per_s: f64,
+}
+
+/// The motor behind the firmware, per model (datasheet figures at the nominal voltage).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motor {
+    /// Stall torque, N·m.
+    pub stall_torque_nm: f64,
+    /// Stall current, A.
+    pub stall_current_a: f64,
+    /// Present Current unit, A (`None`: the model reports Present Load in 0.1 % instead).
+    pub current_unit_a: Option<f64>,
+}
+
+impl Motor {
+    /// The datasheet figures of `model`.
+    pub fn of(model: Model) -> Self {
+        match model {
+            Model::Xm430W350 => Self {
+                stall_torque_nm: 4.1,
+                stall_current_a: 2.3,
+                current_unit_a: Some(0.00269),
+            },
+            Model::Xl430W250 => Self {
+                stall_torque_nm: 1.4,
+                stall_current_a: 1.3,
+                current_unit_a: None,
+            },
+            Model::Xl330M288 => Self {
+                stall_torque_nm: 0.52,
+                stall_current_a: 1.47,
+                current_unit_a: Some(0.001),
+            },
+        }
+    }
+
+    /// Stiffness of the position loop, N·m per radian, for a Position P Gain. The XM430's
+    /// factory gain (800) gives MuJoCo Menagerie's fitted 21.1 N·m/rad; other models scale with
+    /// their stall torque.
+    pub fn stiffness_nm_per_rad(&self, p_gain: i64) -> f64 {
+        21.1 * (p_gain as f64 / 800.0) * (self.stall_torque_nm / 4.1)
+    }
+}
+
+/// Ticks per radian of the X series (4096 per turn).
+pub const TICKS_PER_RAD: f64 = 4096.0 / core::f64::consts::TAU;
+
+/// Bus Watchdog's value once it has fired (-1 as a byte).
+const WATCHDOG_TRIPPED: i64 = 0xFF;
+
+/// A control-table value from its little-endian bytes at `a` (1 and 2 bytes unsigned except
+/// the signed currents, 4 bytes signed).
+fn decode(a: u16, b: &[u8]) -> i64 {
     match *b {
         [x] => i64::from(x),
+        [x, y] if table::is_signed(a) => i64::from(i16::from_le_bytes([x, y])),
         [x, y] => i64::from(u16::from_le_bytes([x, y])),
         [x, y, z, w] => i64::from(i32::from_le_bytes([x, y, z, w])),
         _ => 0,
@@ -54,6 +115,8 @@ impl Servo {
             table: table::defaults(model),
             registered: None,
             profile: Profile::at(2048.0),
+            since_packet_s: 0.0,
+            goal_written: false,
         };
         s.table[usize::from(addr::ID)] = id;
         s
@@ -67,7 +130,7 @@ impl Servo {
     /// Raw value of the entry at `a` (sign-extended for 4-byte entries).
     pub fn get(&self, a: u16) -> i64 {
         let Some(e) = table::entry(a) else { return 0 };
-        decode(&self.table[usize::from(a)..usize::from(a + e.size)])
+        decode(a, &self.table[usize::from(a)..usize::from(a + e.size)])
     }
 
     /// Sets an entry directly (the simulation's side: present position, errors…).
@@ -79,26 +142,95 @@ impl Servo {
         }
     }
 
-    /// Advances the servo's own motion profile by `dt` seconds (torque on: toward Goal Position
-    /// with its Profile Velocity / Acceleration) and updates the trajectory registers and
-    /// Moving. Until a physics model drives it, Present Position follows the trajectory.
+    /// Advances an ideal servo by `dt` seconds: the shaft follows the profile exactly (no
+    /// physics). Present Position then equals Position Trajectory.
     pub fn tick(&mut self, dt: f64) {
-        if self.get(addr::TORQUE_ENABLE) == 1 {
+        self.step(dt, None);
+    }
+
+    /// Runs the firmware for `dt` seconds against the shaft the physics reports (`None`: an
+    /// ideal shaft on the trajectory). Returns the motor torque, N·m, to apply until the next
+    /// step: the position loop toward the profile's trajectory, limited to the stall torque,
+    /// zero with torque off.
+    pub fn step(&mut self, dt: f64, shaft: Option<Shaft>) -> f64 {
+        self.since_packet_s += dt;
+        self.run_watchdog();
+        let shutdown = self.get(addr::SHUTDOWN) & self.get(addr::HARDWARE_ERROR_STATUS);
+        if shutdown != 0 {
+            self.set(addr::TORQUE_ENABLE, 0);
+        }
+        // Only position control is simulated; other operating modes leave the motor limp.
+        let position_mode = matches!(self.get(addr::OPERATING_MODE), 3 | 4);
+        let torque_on = self.get(addr::TORQUE_ENABLE) == 1 && position_mode;
+        if torque_on {
             let goal = self.get(addr::GOAL_POSITION) as f64;
             let pv = self.get(addr::PROFILE_VELOCITY).max(0) as u32;
             let pa = self.get(addr::PROFILE_ACCELERATION).max(0) as u32;
             self.profile.step(goal, pv, pa, dt);
             self.set(addr::MOVING, i64::from(!self.profile.arrived(goal)));
-        } else {
-            self.profile = Profile::at(self.get(addr::PRESENT_POSITION) as f64);
+        }
+        let shaft = shaft.unwrap_or(Shaft {
+            position_ticks: self.profile.position,
+            velocity_ticks_per_s: self.profile.velocity,
+        });
+        if !torque_on {
+            // A limp servo's trajectory restarts from wherever the shaft is.
+            self.profile = Profile::at(shaft.position_ticks);
             self.set(addr::MOVING, 0);
         }
-        let position = self.profile.position.round() as i64;
-        let velocity = (self.profile.velocity / TICKS_PER_S_PER_VELOCITY_UNIT).round() as i64;
-        self.set(addr::POSITION_TRAJECTORY, position);
-        self.set(addr::VELOCITY_TRAJECTORY, velocity);
-        self.set(addr::PRESENT_POSITION, position);
-        self.set(addr::PRESENT_VELOCITY, velocity);
+        let motor = Motor::of(self.model);
+        let torque_nm = if torque_on {
+            let error_rad = (self.profile.position - shaft.position_ticks) / TICKS_PER_RAD;
+            let k = motor.stiffness_nm_per_rad(self.get(addr::POSITION_P_GAIN));
+            (k * error_rad).clamp(-motor.stall_torque_nm, motor.stall_torque_nm)
+        } else {
+            0.0
+        };
+        let current = match motor.current_unit_a {
+            Some(unit) => torque_nm / motor.stall_torque_nm * motor.stall_current_a / unit,
+            None => torque_nm / motor.stall_torque_nm * 1000.0,
+        };
+        let per_unit = TICKS_PER_S_PER_VELOCITY_UNIT;
+        self.set(
+            addr::POSITION_TRAJECTORY,
+            self.profile.position.round() as i64,
+        );
+        self.set(
+            addr::VELOCITY_TRAJECTORY,
+            (self.profile.velocity / per_unit).round() as i64,
+        );
+        self.set(addr::PRESENT_POSITION, shaft.position_ticks.round() as i64);
+        self.set(
+            addr::PRESENT_VELOCITY,
+            (shaft.velocity_ticks_per_s / per_unit).round() as i64,
+        );
+        self.set(addr::PRESENT_CURRENT, current.round() as i64);
+        torque_nm
+    }
+
+    /// Bus Watchdog (e-manual): with torque on and a non-zero value, silence longer than
+    /// value × 20 ms stops the servo where it is and sets the register to -1 (0xFF), after
+    /// which Goal Position writes are refused until the host writes 0.
+    fn run_watchdog(&mut self) {
+        let wd = self.get(addr::BUS_WATCHDOG);
+        let torque_on = self.get(addr::TORQUE_ENABLE) == 1;
+        if (1..=127).contains(&wd) && torque_on && self.since_packet_s > wd as f64 * 0.020 {
+            self.set(addr::BUS_WATCHDOG, WATCHDOG_TRIPPED);
+            self.set(addr::GOAL_POSITION, self.profile.position.round() as i64);
+            self.profile.velocity = 0.0;
+        }
+    }
+
+    /// True once Bus Watchdog has stopped the servo.
+    pub fn watchdog_tripped(&self) -> bool {
+        self.get(addr::BUS_WATCHDOG) == WATCHDOG_TRIPPED
+    }
+
+    /// Raises hardware error bits (Hardware Error Status); with them in Shutdown, the servo
+    /// turns its torque off at the next step until rebooted.
+    pub fn raise_hardware_error(&mut self, bits: u8) {
+        let now = self.table[usize::from(addr::HARDWARE_ERROR_STATUS)];
+        self.table[usize::from(addr::HARDWARE_ERROR_STATUS)] = now | bits;
     }
 
     fn error_byte(&self, code: u8) -> u8 {
@@ -126,7 +258,10 @@ impl Servo {
             if e.access == Access::Read || (e.eeprom && torque) {
                 return Err(error::ACCESS);
             }
-            let v = decode(bytes);
+            let v = decode(at, bytes);
+            if at == addr::GOAL_POSITION && self.watchdog_tripped() {
+                return Err(error::DATA_RANGE);
+            }
             let (lo, hi) = if at == addr::GOAL_POSITION {
                 (
                     self.get(addr::MIN_POSITION_LIMIT),
@@ -145,8 +280,29 @@ impl Servo {
 
     fn write(&mut self, a: u16, data: &[u8]) -> Result<(), u8> {
         self.check_write(a, data)?;
+        let was_on = self.get(addr::TORQUE_ENABLE) == 1;
         self.table[usize::from(a)..usize::from(a) + data.len()].copy_from_slice(data);
+        let end = a + data.len() as u16;
+        if !was_on
+            && self.get(addr::TORQUE_ENABLE) == 1
+            && a <= addr::TORQUE_ENABLE
+            && end > addr::TORQUE_ENABLE
+        {
+            // Torque on holds where the shaft is: no jump toward a stale goal.
+            let lo = self.get(addr::MIN_POSITION_LIMIT);
+            let hi = self.get(addr::MAX_POSITION_LIMIT);
+            let here = self.get(addr::PRESENT_POSITION).clamp(lo, hi);
+            self.set(addr::GOAL_POSITION, here);
+        }
+        if a <= addr::GOAL_POSITION && end > addr::GOAL_POSITION {
+            self.goal_written = true;
+        }
         Ok(())
+    }
+
+    /// True once since the last call that Goal Position was written (for lockstep clocks).
+    pub fn take_goal_written(&mut self) -> bool {
+        std::mem::take(&mut self.goal_written)
     }
 
     fn read(&self, a: u16, len: u16) -> Result<&[u8], u8> {
@@ -157,6 +313,20 @@ impl Servo {
             .ok_or(error::DATA_RANGE)
     }
 
+    /// This servo's part of a Fast Sync Read (`None`: not listed, or silent): error byte and
+    /// data, to be joined into one packet by the bus.
+    pub fn fast_read(&mut self, p: &[u8]) -> Option<(u8, Vec<u8>)> {
+        let (a, len) = (u16_at(p, 0)?, u16_at(p, 2)?);
+        if !p.get(4..)?.contains(&self.id()) {
+            return None;
+        }
+        self.since_packet_s = 0.0;
+        Some(match self.read(a, len) {
+            Ok(d) => (self.error_byte(0), d.to_vec()),
+            Err(e) => (self.error_byte(e), vec![]),
+        })
+    }
+
     /// Handles an instruction addressed to anyone; appends this servo's reply packet (if it
     /// replies) to `reply`.
     pub fn handle(&mut self, f: &Frame, p: &[u8], reply: &mut Vec<u8>) {
@@ -165,6 +335,7 @@ impl Servo {
         if !unicast && f.id != BROADCAST_ID {
             return;
         }
+        self.since_packet_s = 0.0;
         let level = self.table[usize::from(addr::STATUS_RETURN_LEVEL)];
         // What to answer: None = silence; Some((error, data)).
         let answer: Option<(u8, Vec<u8>)> = match f.instruction {
@@ -201,8 +372,11 @@ impl Servo {
                 (unicast && level == 2).then(|| (result.err().unwrap_or(0), vec![]))
             }
             ins::REBOOT => {
-                self.table[usize::from(addr::HARDWARE_ERROR_STATUS)] = 0;
-                self.table[usize::from(addr::TORQUE_ENABLE)] = 0;
+                // RAM comes back with its defaults; EEPROM is kept.
+                let fresh = table::defaults(self.model);
+                let ram = usize::from(addr::TORQUE_ENABLE)..TABLE_BYTES;
+                self.table[ram.clone()].copy_from_slice(&fresh[ram]);
+                self.registered = None;
                 (unicast && level == 2).then(|| (0, vec![]))
             }
             ins::FACTORY_RESET => {
@@ -226,7 +400,7 @@ impl Servo {
                 }
                 None
             }
-            ins::SYNC_READ | ins::FAST_SYNC_READ => match (u16_at(p, 0), u16_at(p, 2)) {
+            ins::SYNC_READ => match (u16_at(p, 0), u16_at(p, 2)) {
                 (Some(a), Some(len)) if p[4..].contains(&me) => Some(match self.read(a, len) {
                     Ok(d) => (0, d.to_vec()),
                     Err(e) => (e, vec![]),

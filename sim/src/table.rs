@@ -99,6 +99,20 @@ pub mod addr {
     pub const PROFILE_ACCELERATION: u16 = 108;
     /// Profile Velocity.
     pub const PROFILE_VELOCITY: u16 = 112;
+    /// Baud Rate.
+    pub const BAUD_RATE: u16 = 8;
+    /// Operating Mode.
+    pub const OPERATING_MODE: u16 = 11;
+    /// Shutdown (which hardware errors turn the torque off).
+    pub const SHUTDOWN: u16 = 63;
+    /// Position P Gain.
+    pub const POSITION_P_GAIN: u16 = 84;
+    /// Bus Watchdog.
+    pub const BUS_WATCHDOG: u16 = 98;
+    /// Present Current (Present Load on the XL430).
+    pub const PRESENT_CURRENT: u16 = 126;
+    /// Present Temperature.
+    pub const PRESENT_TEMPERATURE: u16 = 146;
     /// Velocity Trajectory.
     pub const VELOCITY_TRAJECTORY: u16 = 136;
     /// Position Trajectory.
@@ -154,6 +168,11 @@ pub const ENTRIES: [Entry; 43] = [
 
 /// The table's size in bytes (the highest address used plus one).
 pub const TABLE_BYTES: usize = 147;
+
+/// Whether the 2-byte entry at `addr` is signed (Goal Current, Present Current / Load).
+pub fn is_signed(addr: u16) -> bool {
+    matches!(addr, 102 | 126)
+}
 
 /// The entry starting at `addr`.
 pub fn entry(addr: u16) -> Option<&'static Entry> {

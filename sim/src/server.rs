@@ -1,0 +1,303 @@
+//! Serving the simulated bus on a pseudo-terminal, as a U2D2 would: clients open the pty's
+//! slave path at any baud rate and speak Protocol 2.0 to it.
+//!
+//! Two clocks. Real time: physics follows the wall clock. Lockstep: physics stands still
+//! except for one control period after each packet that writes a Goal Position (and whatever
+//! [`Server::advance`] asks for), so a run replayed with the same packets gives the same
+//! telemetry, as fast as the host can send.
+
+use crate::faults::{Fate, Faults, Wire};
+use crate::table::addr;
+use crate::world::{TELEMETRY_HEADER, World};
+use serial2::SerialPort;
+use std::io::Write;
+use std::os::fd::AsRawFd;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How simulated time advances.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Clock {
+    /// Physics follows the wall clock.
+    RealTime,
+    /// Physics advances `period_s` after each packet that writes a Goal Position.
+    Lockstep {
+        /// Simulated seconds per goal-writing packet (the host's control period).
+        period_s: f64,
+    },
+}
+
+/// How the server behaves.
+pub struct Options {
+    /// The clock.
+    pub clock: Clock,
+    /// Emulate wire time: replies arrive after the request's and their own transfer time at
+    /// the servos' Baud Rate, plus each servo's Return Delay Time.
+    pub wire_timing: bool,
+    /// Faults to inject.
+    pub faults: Faults,
+    /// Where to write telemetry CSV (commanded vs simulated angles), if anywhere.
+    pub telemetry: Option<Box<dyn Write + Send>>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            clock: Clock::RealTime,
+            wire_timing: false,
+            faults: Faults::none(),
+            telemetry: None,
+        }
+    }
+}
+
+/// Why serving stopped abnormally.
+#[derive(Debug, thiserror::Error)]
+pub enum ServerError {
+    /// The pseudo-terminal could not be made or failed.
+    #[error("pseudo-terminal: {0}")]
+    Pty(#[from] std::io::Error),
+    /// The serving thread panicked.
+    #[error("the simulator thread panicked")]
+    Panicked,
+}
+
+/// What the server saw, for tests and the summary line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Stats {
+    /// Bytes received from the host.
+    pub bytes_in: u64,
+    /// Reply packets produced by the servos.
+    pub replies: u64,
+    /// Replies a fault dropped, delayed, corrupted or prefixed with noise.
+    pub faulted: u64,
+    /// Damaged packets the servos ignored.
+    pub rejected: u64,
+    /// True if a `port-gone` fault closed the port.
+    pub port_gone: bool,
+}
+
+/// A simulated bus served on a pty, on its own thread.
+pub struct Server {
+    path: PathBuf,
+    world: Arc<Mutex<World>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<Result<Stats, ServerError>>>,
+}
+
+/// Sleeps until `deadline`, spinning for the last stretch (thread sleeps overshoot by tens of
+/// microseconds, which wire timing at 1 Mbps cannot afford).
+fn sleep_until(deadline: Instant) {
+    loop {
+        let now = Instant::now();
+        let Some(left) = deadline.checked_duration_since(now) else {
+            return;
+        };
+        if left > Duration::from_micros(300) {
+            std::thread::sleep(left - Duration::from_micros(200));
+        } else {
+            std::hint::spin_loop();
+        }
+    }
+}
+
+/// Bits per second for a Baud Rate register value.
+fn baud(register: i64) -> f64 {
+    match register {
+        0 => 9_600.0,
+        1 => 57_600.0,
+        2 => 115_200.0,
+        3 => 1_000_000.0,
+        4 => 2_000_000.0,
+        5 => 3_000_000.0,
+        6 => 4_000_000.0,
+        _ => 4_500_000.0,
+    }
+}
+
+fn lock(world: &Mutex<World>) -> MutexGuard<'_, World> {
+    world.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+impl Server {
+    /// Serves `world` on a new pseudo-terminal.
+    pub fn start(world: World, mut options: Options) -> Result<Self, ServerError> {
+        let (master, slave) = SerialPort::pair()?;
+        let path = std::fs::read_link(format!("/proc/self/fd/{}", slave.as_raw_fd()))?;
+        if let Some(t) = options.telemetry.as_mut() {
+            writeln!(t, "{TELEMETRY_HEADER}")?;
+        }
+        let world = Arc::new(Mutex::new(world));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (w, s) = (Arc::clone(&world), Arc::clone(&stop));
+        let thread = std::thread::Builder::new()
+            .name("nod-sim".into())
+            .spawn(move || serve(master, slave, &w, &s, options))?;
+        Ok(Self {
+            path,
+            world,
+            stop,
+            thread: Some(thread),
+        })
+    }
+
+    /// The pty path clients open (like `/dev/ttyUSB0` for a U2D2).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The simulated world (locked while the guard lives).
+    pub fn world(&self) -> MutexGuard<'_, World> {
+        lock(&self.world)
+    }
+
+    /// Advances simulated time (for a lockstep host that also waits between cycles).
+    pub fn advance(&self, dt_s: f64) {
+        self.world().advance(dt_s);
+    }
+
+    /// True while the serving thread runs.
+    pub fn is_running(&self) -> bool {
+        self.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+
+    /// Stops serving; returns what the server saw.
+    pub fn stop(mut self) -> Result<Stats, ServerError> {
+        self.stop.store(true, Ordering::Relaxed);
+        match self.thread.take() {
+            Some(t) => t.join().map_err(|_| ServerError::Panicked)?,
+            None => Ok(Stats::default()),
+        }
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn serve(
+    mut master: SerialPort,
+    slave: SerialPort,
+    world: &Mutex<World>,
+    stop: &AtomicBool,
+    mut options: Options,
+) -> Result<Stats, ServerError> {
+    let timeout = match options.clock {
+        Clock::RealTime => Duration::from_millis(1),
+        Clock::Lockstep { .. } => Duration::from_millis(20),
+    };
+    master.set_read_timeout(timeout)?;
+    let mut wire = Wire::new(options.faults.clone());
+    lock(world).schedule(&options.faults.events);
+    let mut stats = Stats::default();
+    let (mut buf, mut out) = ([0u8; 4096], Vec::with_capacity(4096));
+    let start = Instant::now();
+    let t0 = lock(world).time_s();
+    let mut bus_free = start;
+    while !stop.load(Ordering::Relaxed) {
+        let n = match master.read(&mut buf) {
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => 0,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => 0,
+            Err(e) => return Err(e.into()),
+        };
+        let arrived = Instant::now();
+        out.clear();
+        let (ends, link) = {
+            let mut w = lock(world);
+            if options.clock == Clock::RealTime {
+                let lag = t0 + start.elapsed().as_secs_f64() - w.time_s();
+                w.advance(lag);
+            }
+            let goals = w.bus().goal_packets;
+            w.bus_mut().reply_ends.clear();
+            w.receive(&buf[..n], &mut out);
+            if let Clock::Lockstep { period_s } = options.clock {
+                let new = w.bus().goal_packets - goals;
+                w.advance(period_s * new as f64);
+            }
+            stats.rejected = w.bus().rejected;
+            if let Some(t) = options.telemetry.as_mut() {
+                for s in w.take_samples() {
+                    writeln!(t, "{}", s.csv())?;
+                }
+            }
+            if w.port_gone() {
+                stats.port_gone = true;
+                break;
+            }
+            let ends = std::mem::take(&mut w.bus_mut().reply_ends);
+            // Baud Rate and each replier's Return Delay Time, for wire timing.
+            let first = w.joints()[0].id;
+            let bps = w
+                .bus()
+                .servo(first)
+                .map_or(1e6, |s| baud(s.get(addr::BAUD_RATE)));
+            let rdt: Vec<(u8, f64)> = ends
+                .iter()
+                .map(|&(id, _)| {
+                    let d = w
+                        .bus()
+                        .servo(id)
+                        .map_or(0, |s| s.get(addr::RETURN_DELAY_TIME));
+                    (id, d as f64 * 2e-6)
+                })
+                .collect();
+            (ends, (bps, rdt))
+        };
+        stats.bytes_in += n as u64;
+        let byte_s = 10.0 / link.0;
+        let mut due = bus_free.max(arrived) + Duration::from_secs_f64(n as f64 * byte_s);
+        let mut from = 0;
+        for (k, &(_, end)) in ends.iter().enumerate() {
+            let packet = &out[from..end];
+            from = end;
+            stats.replies += 1;
+            if options.wire_timing {
+                due += Duration::from_secs_f64(link.1[k].1 + packet.len() as f64 * byte_s);
+                sleep_until(due);
+            }
+            match wire.fate() {
+                Fate::Deliver => master.write_all(packet)?,
+                Fate::Drop => stats.faulted += 1,
+                Fate::Late(s) => {
+                    stats.faulted += 1;
+                    std::thread::sleep(Duration::from_secs_f64(s));
+                    master.write_all(packet)?;
+                }
+                Fate::Corrupt => {
+                    stats.faulted += 1;
+                    let mut bad = packet.to_vec();
+                    if let Some(last) = bad.last_mut() {
+                        *last ^= 0x5A;
+                    }
+                    master.write_all(&bad)?;
+                }
+                Fate::AfterGarbage(noise) => {
+                    stats.faulted += 1;
+                    master.write_all(&noise)?;
+                    master.write_all(packet)?;
+                }
+            }
+        }
+        if options.wire_timing {
+            bus_free = due;
+        }
+    }
+    if let Some(t) = options.telemetry.as_mut() {
+        for s in lock(world).take_samples() {
+            writeln!(t, "{}", s.csv())?;
+        }
+        t.flush()?;
+    }
+    drop((master, slave));
+    Ok(stats)
+}
