@@ -217,12 +217,16 @@ fn serve(
                 let lag = t0 + start.elapsed().as_secs_f64() - w.time_s();
                 w.advance(lag);
             }
-            let goals = w.bus().goal_packets;
             w.bus_mut().reply_ends.clear();
-            w.receive(&buf[..n], &mut out);
-            if let Clock::Lockstep { period_s } = options.clock {
-                let new = w.bus().goal_packets - goals;
-                w.advance(period_s * new as f64);
+            for byte in buf[..n].chunks(1) {
+                let goals = w.bus().goal_packets;
+                w.receive(byte, &mut out);
+                // Lockstep time moves right after the goal packet, before what follows it.
+                if let Clock::Lockstep { period_s } = options.clock
+                    && w.bus().goal_packets != goals
+                {
+                    w.advance(period_s);
+                }
             }
             stats.rejected = w.bus().rejected;
             if let Some(t) = options.telemetry.as_mut() {

@@ -1,32 +1,13 @@
 //! The simulated head moves like a head driven by XM430 servos: physics under the servos'
 //! position loop, the servo's trapezoid on a real joint, torque off, faults, replay.
 
-use nod_core::joint::{Direction, Joint};
+mod common;
+
+use common::joints;
 use nod_core::protocol::{Parser, encode, instruction as ins};
-use nod_core::servo::Model;
-use nod_core::units::{DegPerSec, DegPerSec2, Degrees, Ticks};
 use nod_sim::faults::Event;
 use nod_sim::table::addr;
 use nod_sim::world::World;
-
-/// The default robot's mounting: pitch ID 2, yaw ID 1, roll ID 3, centred at 2048.
-fn joints() -> [Joint; 3] {
-    let j = |id, direction| Joint {
-        id,
-        model: Model::Xm430W350,
-        direction,
-        zero_offset: Ticks(2048),
-        min: Degrees(-60.0),
-        max: Degrees(60.0),
-        max_velocity: DegPerSec(150.0),
-        max_acceleration: DegPerSec2(1200.0),
-    };
-    [
-        j(2, Direction::Normal),
-        j(1, Direction::Reversed),
-        j(3, Direction::Normal),
-    ]
-}
 
 /// Sends one instruction; returns the reply packets' (id, error, data).
 fn send(w: &mut World, id: u8, inst: u8, params: &[u8]) -> Vec<(u8, u8, Vec<u8>)> {
