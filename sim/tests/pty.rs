@@ -93,12 +93,10 @@ fn dynamixel2_pings_scans_reads_and_writes_over_the_pty() {
         0
     );
     bus.write_u8(1, addr::TORQUE_ENABLE, 1).expect("torque on");
-    let refused = bus.write_u8(1, addr::RETURN_DELAY_TIME, 10);
-    assert!(refused.is_err(), "EEPROM write with torque on is refused");
-    assert!(
-        refused.err().expect("error").to_string().contains("7"),
-        "access error"
-    );
+    let refused = bus
+        .write_u8(1, addr::RETURN_DELAY_TIME, 10)
+        .expect_err("EEPROM write with torque on is refused");
+    assert!(refused.to_string().contains('7'), "access error: {refused}");
     drop(bus);
     let stats = server.stop().expect("stop");
     assert!(stats.replies >= 10);

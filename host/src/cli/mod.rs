@@ -7,6 +7,7 @@ mod limits;
 mod output;
 mod plot;
 mod predict;
+mod sim;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -35,6 +36,8 @@ enum Command {
     Config(config::Command),
     /// How shaping and the servo limits change a trajectory (for tuning limits).
     Limits(limits::Args),
+    /// Serve the simulated head's Dynamixel bus on a pseudo-terminal (like a U2D2).
+    Sim(sim::Args),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -47,6 +50,7 @@ pub fn run() -> ExitCode {
         Command::Eval(args) => eval::run(&args),
         Command::Config(cmd) => config::run(&cmd),
         Command::Limits(args) => limits::run(&args),
+        Command::Sim(args) => sim::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

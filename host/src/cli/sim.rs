@@ -1,0 +1,138 @@
+//! `nod sim [--robot robot.toml] [--lockstep-ms P] [--wire-timing] [--fault SPEC]…
+//! [--telemetry OUT.csv] [--duration S]`: serves the simulated head's bus on a pty and prints
+//! its path, for any Dynamixel client (nod itself, ROBOTIS's SDK) to open as a U2D2.
+
+use anyhow::{Context, Result};
+use nod::robot::{BAUD_RATES, Robot};
+use nod_sim::faults::Faults;
+use nod_sim::server::{Clock, Options, Server};
+use nod_sim::table::addr;
+use nod_sim::world::World;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Arguments of `nod sim`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Robot configuration: servo IDs, models, mounting, baud rate, Return Delay Time
+    /// (missing = the built-in default).
+    #[arg(long, default_value = "robot.toml")]
+    robot: PathBuf,
+    /// Lockstep clock: physics advances this many milliseconds after each packet that writes
+    /// a Goal Position, and stands still otherwise (default: real time).
+    #[arg(long, value_name = "MS")]
+    lockstep_ms: Option<f64>,
+    /// Emulate wire time at the configured baud rate and Return Delay Time.
+    #[arg(long)]
+    wire_timing: bool,
+    /// Inject faults: drop=P, late=P:MS, crc=P, garbage=P, vanish=ID@T, overload=ID@T,
+    /// overheat=ID@T, port-gone@T, seed=N (comma-separated or repeated).
+    #[arg(long, value_name = "SPEC")]
+    fault: Vec<String>,
+    /// Write commanded vs simulated joint angles here (CSV, every 10 ms of simulated time).
+    #[arg(long, value_name = "CSV")]
+    telemetry: Option<PathBuf>,
+    /// Stop after this many seconds of wall time (default: until Ctrl-C).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+}
+
+/// The simulated robot of `robot`: its servos mounted as configured, with the bus settings
+/// `nod config apply` would have written (baud rate, Return Delay Time).
+pub fn world_for(robot: &Robot) -> Result<World> {
+    let mut world = World::new(robot.shaper.joints).context("loading the simulated head")?;
+    let baud_register = BAUD_RATES
+        .iter()
+        .position(|&b| b == robot.bus.baud_rate)
+        .unwrap_or(3) as i64;
+    for j in &robot.shaper.joints {
+        if let Some(s) = world.bus_mut().servo_mut(j.id) {
+            s.set(addr::BAUD_RATE, baud_register);
+            s.set(
+                addr::RETURN_DELAY_TIME,
+                i64::from(robot.bus.return_delay_time_us / 2),
+            );
+        }
+    }
+    Ok(world)
+}
+
+/// Runs the command.
+pub fn run(args: &Args) -> Result<()> {
+    let robot = Robot::load(Some(&args.robot))?;
+    let mut faults = Faults::none();
+    for spec in &args.fault {
+        faults.add_spec(spec)?;
+    }
+    let telemetry: Option<Box<dyn Write + Send>> = match &args.telemetry {
+        Some(p) => Some(Box::new(std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        ))),
+        None => None,
+    };
+    let clock = match args.lockstep_ms {
+        Some(ms) if ms > 0.0 && ms.is_finite() => Clock::Lockstep {
+            period_s: ms / 1000.0,
+        },
+        Some(ms) => {
+            anyhow::bail!("--lockstep-ms must be a positive number of milliseconds, not {ms}")
+        }
+        None => Clock::RealTime,
+    };
+    let options = Options {
+        clock,
+        wire_timing: args.wire_timing,
+        faults,
+        telemetry,
+    };
+    let server = Server::start(world_for(&robot)?, options)?;
+    let joints = robot.shaper.joints;
+    println!("{}", server.path().display());
+    std::io::stdout().flush()?;
+    eprintln!(
+        "nod sim: 3 simulated servos (pitch ID {} {}, yaw ID {} {}, roll ID {} {}) at {} bps on the pty above; {}",
+        joints[0].id,
+        joints[0].model.name(),
+        joints[1].id,
+        joints[1].model.name(),
+        joints[2].id,
+        joints[2].model.name(),
+        robot.bus.baud_rate,
+        match args.duration {
+            Some(s) => format!("stopping after {s} s"),
+            None => "Ctrl-C to stop".into(),
+        }
+    );
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")?;
+    let start = Instant::now();
+    while !stop.load(Ordering::Relaxed)
+        && server.is_running()
+        && args
+            .duration
+            .is_none_or(|d| start.elapsed().as_secs_f64() < d)
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let sim_s = server.world().time_s();
+    let stats = server.stop()?;
+    eprintln!(
+        "nod sim: stopped after {:.2} s simulated; {} bytes in, {} replies ({} faulted), {} damaged packets ignored{}",
+        sim_s,
+        stats.bytes_in,
+        stats.replies,
+        stats.faulted,
+        stats.rejected,
+        if stats.port_gone {
+            "; the port went away (fault)"
+        } else {
+            ""
+        }
+    );
+    Ok(())
+}
