@@ -28,6 +28,8 @@
   </default>
 
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.42 0.48 0.56" rgb2="0.08 0.09 0.11"
+             width="256" height="256"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.83 0.85" rgb2="0.74 0.75 0.77"
              width="256" height="256"/>
     <material name="floor" texture="grid" texrepeat="8 8"/>

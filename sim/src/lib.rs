@@ -11,6 +11,7 @@ pub mod bus;
 pub mod faults;
 pub mod head;
 pub mod profile;
+pub mod render;
 pub mod server;
 pub mod servo;
 pub mod table;

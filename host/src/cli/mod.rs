@@ -7,6 +7,7 @@ mod limits;
 mod output;
 mod plot;
 mod predict;
+mod render;
 mod sim;
 mod train;
 
@@ -38,6 +39,8 @@ enum Command {
     Limits(limits::Args),
     /// Serve the simulated head's Dynamixel bus on a pseudo-terminal (like a U2D2).
     Sim(sim::Args),
+    /// Render a video of the simulated head from its telemetry, with the speech.
+    Render(render::Args),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -51,6 +54,7 @@ pub fn run() -> ExitCode {
         Command::Config(cmd) => config::run(&cmd),
         Command::Limits(args) => limits::run(&args),
         Command::Sim(args) => sim::run(&args),
+        Command::Render(args) => render::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
