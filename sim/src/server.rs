@@ -194,7 +194,6 @@ fn serve(
         Clock::RealTime => Duration::from_millis(1),
         Clock::Lockstep { .. } => Duration::from_millis(20),
     };
-    master.set_read_timeout(timeout)?;
     let mut wire = Wire::new(options.faults.clone());
     lock(world).schedule(&options.faults.events);
     let mut stats = Stats::default();
@@ -202,6 +201,7 @@ fn serve(
     let start = Instant::now();
     let t0 = lock(world).time_s();
     let mut bus_free = start;
+    master.set_read_timeout(timeout)?;
     while !stop.load(Ordering::Relaxed) {
         let n = match master.read(&mut buf) {
             Ok(n) => n,
@@ -260,6 +260,12 @@ fn serve(
         stats.bytes_in += n as u64;
         let byte_s = 10.0 / link.0;
         let mut due = bus_free.max(arrived) + Duration::from_secs_f64(n as f64 * byte_s);
+        if !options.wire_timing && options.faults.is_empty() {
+            // Nothing to delay or damage: one write for all replies.
+            stats.replies += ends.len() as u64;
+            master.write_all(&out)?;
+            continue;
+        }
         let mut from = 0;
         for (k, &(_, end)) in ends.iter().enumerate() {
             let packet = &out[from..end];
