@@ -35,5 +35,6 @@ reference-check: setup
 ## Benchmarks recorded in BENCHMARKS.md.
 bench: setup
 	taskset -c 0 $(CARGO) bench --bench features --bench model
+	$(CARGO) bench -p nod-sim --bench sim
 	scripts/bench_features_vs_python
 	scripts/bench_training_vs_sklearn

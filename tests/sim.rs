@@ -125,3 +125,58 @@ fn bad_fault_specs_and_clock_settings_are_refused_clearly() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--lockstep-ms"));
 }
+
+#[test]
+fn nod_render_makes_a_video_from_telemetry_and_refuses_bad_telemetry() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = dir.path().join("t.csv");
+    let mut text = String::from(nod_sim::world::TELEMETRY_HEADER);
+    for k in 0..=50 {
+        let t = f64::from(k) * 0.02;
+        let yaw = 20.0 * (t * 4.0).sin();
+        text.push_str(&format!("\n{t:.3},0,{yaw:.3},0,0,{yaw:.3},0"));
+    }
+    std::fs::write(&csv, &text).expect("write");
+    let mp4 = dir.path().join("head.mp4");
+    let frames = dir.path().join("frames");
+    let wav = support::sample_wav();
+    let out = support::nod(&[
+        "render",
+        csv.to_str().expect("utf-8"),
+        "-o",
+        mp4.to_str().expect("utf-8"),
+        "--audio",
+        wav.to_str().expect("utf-8"),
+        "--frames",
+        frames.to_str().expect("utf-8"),
+        "--fps",
+        "10",
+        "--size",
+        "160x120",
+        "--fast",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(std::fs::metadata(&mp4).expect("mp4").len() > 1000);
+    assert_eq!(std::fs::read_dir(&frames).expect("frames").count(), 11);
+
+    std::fs::write(
+        &csv,
+        format!("{}\n0.0,1,2,3\n", nod_sim::world::TELEMETRY_HEADER),
+    )
+    .expect("write");
+    let bad = dir.path().join("bad.mp4");
+    let out = support::nod(&[
+        "render",
+        csv.to_str().expect("utf-8"),
+        "-o",
+        bad.to_str().expect("utf-8"),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("line 2: expected 7 numbers"), "{err}");
+    assert!(!bad.exists(), "nothing written");
+}

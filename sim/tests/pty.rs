@@ -223,3 +223,32 @@ fn real_time_clock_follows_the_wall_clock() {
         "sim {dt_sim} s vs wall {dt_wall} s"
     );
 }
+
+/// Lockstep over the pty: the same client session twice gives byte-identical telemetry.
+#[test]
+fn a_lockstep_session_replayed_over_the_pty_gives_the_same_telemetry() {
+    let session = || {
+        let sink = Sink::default();
+        let mut options = lockstep("");
+        options.telemetry = Some(Box::new(sink.clone()));
+        let server = serve(options);
+        let mut bus = client(&server);
+        for id in IDS {
+            bus.write_u8(id, addr::TORQUE_ENABLE, 1).expect("torque on");
+        }
+        for k in 0..150 {
+            let t = f64::from(k) * 0.01;
+            let yaw = (2048.0 + 300.0 * (t * 3.0).sin()) as u32;
+            let pitch = (2048.0 + 120.0 * (t * 5.0).sin()) as u32;
+            sync_write_goals(&mut bus, [pitch, yaw, 2048]);
+            assert!(sync_read_present(&mut bus).iter().all(Result::is_ok));
+        }
+        drop(bus);
+        server.stop().expect("stop");
+        let bytes = sink.0.lock().expect("sink").clone();
+        bytes
+    };
+    let (a, b) = (session(), session());
+    assert!(a.len() > 150 * 40, "{} bytes of telemetry", a.len());
+    assert_eq!(a, b);
+}
