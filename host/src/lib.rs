@@ -4,6 +4,7 @@
 //! (42 acoustic features at 100 Hz) → model → motion shaping → servo bus.
 
 pub mod audio;
+pub mod bus;
 pub mod corpus;
 pub mod eval;
 pub mod features;

@@ -40,6 +40,38 @@ pub struct Bus {
     pub baud_rate: u32,
     /// Servo Return Delay Time, µs (0–508, in steps of 2).
     pub return_delay_time_us: u32,
+    /// Servo Bus Watchdog, ms (0 = off; 20..=2540 in steps of 20): a servo whose host goes
+    /// silent this long stops by itself.
+    #[serde(default = "default_watchdog_ms")]
+    pub watchdog_ms: u32,
+    /// What the servos do once the head has eased to neutral at the end (or after Ctrl-C).
+    #[serde(default = "default_at_end")]
+    pub at_end: Torque,
+    /// What the healthy servos do after a fault, once eased to neutral.
+    #[serde(default = "default_on_fault")]
+    pub on_fault: Torque,
+}
+
+/// Torque handling at the end of a run or after a fault.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Torque {
+    /// Keep torque on: the head holds its pose.
+    Hold,
+    /// Turn torque off: the head goes limp (a pitch joint may then sag).
+    TorqueOff,
+}
+
+fn default_watchdog_ms() -> u32 {
+    100
+}
+
+fn default_at_end() -> Torque {
+    Torque::TorqueOff
+}
+
+fn default_on_fault() -> Torque {
+    Torque::Hold
 }
 
 #[derive(Debug, Clone, serde::Deserialize)]
@@ -220,6 +252,12 @@ impl Robot {
             return Err(range(format!(
                 "bus.baud_rate = {} is not one of {BAUD_RATES:?}",
                 f.bus.baud_rate
+            )));
+        }
+        if f.bus.watchdog_ms > 2540 || !f.bus.watchdog_ms.is_multiple_of(20) {
+            return Err(range(format!(
+                "bus.watchdog_ms = {} is outside 0..=2540 (multiples of 20 ms; 0 = off)",
+                f.bus.watchdog_ms
             )));
         }
         if f.bus.return_delay_time_us > 508 || !f.bus.return_delay_time_us.is_multiple_of(2) {

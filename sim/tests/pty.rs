@@ -245,8 +245,7 @@ fn a_lockstep_session_replayed_over_the_pty_gives_the_same_telemetry() {
         }
         drop(bus);
         server.stop().expect("stop");
-        let bytes = sink.0.lock().expect("sink").clone();
-        bytes
+        sink.0.lock().expect("sink").clone()
     };
     let (a, b) = (session(), session());
     assert!(a.len() > 150 * 40, "{} bytes of telemetry", a.len());

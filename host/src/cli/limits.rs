@@ -37,7 +37,8 @@ pub struct Args {
     json: Option<PathBuf>,
 }
 
-fn read_trajectory(path: &Path, model: Option<&Path>) -> Result<Trajectory> {
+/// A trajectory from a WAV (predicted) or a CSV of angles.
+pub fn read_trajectory(path: &Path, model: Option<&Path>) -> Result<Trajectory> {
     if path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("wav"))

@@ -9,6 +9,7 @@ mod plot;
 mod predict;
 mod render;
 mod sim;
+mod speak;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -37,6 +38,8 @@ enum Command {
     Config(config::Command),
     /// How shaping and the servo limits change a trajectory (for tuning limits).
     Limits(limits::Args),
+    /// Speech in, a moving head out: on the simulated head, or the robot when configured.
+    Speak(speak::Args),
     /// Serve the simulated head's Dynamixel bus on a pseudo-terminal (like a U2D2).
     Sim(sim::Args),
     /// Render a video of the simulated head from its telemetry, with the speech.
@@ -53,6 +56,7 @@ pub fn run() -> ExitCode {
         Command::Eval(args) => eval::run(&args),
         Command::Config(cmd) => config::run(&cmd),
         Command::Limits(args) => limits::run(&args),
+        Command::Speak(args) => speak::run_cmd(&args),
         Command::Sim(args) => sim::run(&args),
         Command::Render(args) => render::run(&args),
     };

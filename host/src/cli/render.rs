@@ -47,12 +47,14 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 pub fn read_telemetry(path: &Path) -> Result<Vec<(f64, [f64; 3])>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    parse_telemetry(&text, &path.display().to_string())
+}
+
+/// Simulated angles over time from telemetry CSV text (`name` says where it came from).
+pub fn parse_telemetry(text: &str, name: &str) -> Result<Vec<(f64, [f64; 3])>> {
     let mut lines = text.lines();
     if lines.next().map(str::trim) != Some(TELEMETRY_HEADER) {
-        bail!(
-            "{}: not nod telemetry (expected the header `{TELEMETRY_HEADER}`)",
-            path.display()
-        );
+        bail!("{name}: not nod telemetry (expected the header `{TELEMETRY_HEADER}`)");
     }
     let mut rows = Vec::new();
     for (i, line) in lines.enumerate() {
@@ -62,11 +64,11 @@ pub fn read_telemetry(path: &Path) -> Result<Vec<(f64, [f64; 3])>> {
             .collect::<Result<_, _>>()
             .ok()
             .filter(|v: &Vec<f64>| v.len() == 7 && v.iter().all(|x| x.is_finite()))
-            .with_context(|| format!("{} line {}: expected 7 numbers", path.display(), i + 2))?;
+            .with_context(|| format!("{name} line {}: expected 7 numbers", i + 2))?;
         rows.push((v[0], [v[4], v[5], v[6]]));
     }
     if rows.is_empty() {
-        bail!("{}: no telemetry rows", path.display());
+        bail!("{name}: no telemetry rows");
     }
     Ok(rows)
 }

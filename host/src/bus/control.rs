@@ -1,0 +1,301 @@
+//! The control loop: at the control rate, one shaped setpoint per joint goes out in one Sync
+//! Write; present positions come back by Sync Read every cycle, and current, temperature and
+//! hardware errors at a lower rate. Motion starts from the present position and ends eased to
+//! neutral; a fault eases the healthy joints to neutral before the error is returned. Time
+//! comes from a [`Clock`], so tests run the same loop in lockstep with the simulator.
+//!
+//! Nothing on the loop allocates except the preallocated timing record.
+
+use super::servos::{BusError, Servos};
+use crate::motion::Trajectory;
+use crate::robot::Torque;
+use nod_core::shaper::{self, Phase, Shaper};
+use nod_core::units::{Degrees, Ticks};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Where the loop's time comes from.
+pub trait Clock {
+    /// Seconds since the loop started.
+    fn now_s(&self) -> f64;
+    /// Returns at `t_s` (or at once if that has passed).
+    fn wait_until(&mut self, t_s: f64);
+}
+
+impl<C: Clock + ?Sized> Clock for Box<C> {
+    fn now_s(&self) -> f64 {
+        (**self).now_s()
+    }
+    fn wait_until(&mut self, t_s: f64) {
+        (**self).wait_until(t_s);
+    }
+}
+
+/// The wall clock: sleeps, then spins the last stretch (thread sleeps overshoot).
+#[derive(Debug, Clone, Copy)]
+pub struct WallClock {
+    start: Instant,
+}
+
+impl WallClock {
+    /// Time 0 is now.
+    pub fn start() -> Self {
+        Self {
+            start: Instant::now(),
+        }
+    }
+}
+
+impl Clock for WallClock {
+    fn now_s(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    fn wait_until(&mut self, t_s: f64) {
+        let deadline = self.start + Duration::from_secs_f64(t_s.max(0.0));
+        loop {
+            let now = Instant::now();
+            let Some(left) = deadline.checked_duration_since(now) else {
+                return;
+            };
+            if left > Duration::from_micros(500) {
+                std::thread::sleep(left - Duration::from_micros(300));
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+    }
+}
+
+/// Lockstep time: waiting only moves the clock; the simulator advances one control period per
+/// goal packet, so both clocks agree and the run is as fast as the machine.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepClock {
+    t_s: f64,
+}
+
+impl Clock for StepClock {
+    fn now_s(&self) -> f64 {
+        self.t_s
+    }
+
+    fn wait_until(&mut self, t_s: f64) {
+        self.t_s = self.t_s.max(t_s);
+    }
+}
+
+/// What to run.
+#[derive(Debug, Clone, Copy)]
+pub struct Plan<'a> {
+    /// Target angles and speech activity over time.
+    pub trajectory: &'a Trajectory,
+    /// Joints, control rate and motion settings.
+    pub shaper: shaper::Config,
+    /// Torque handling at the end.
+    pub at_end: Torque,
+    /// Torque handling of the healthy joints after a fault.
+    pub on_fault: Torque,
+    /// Read current, temperature and hardware errors every this many cycles.
+    pub health_every: u32,
+}
+
+/// What happened, for the summary line and the tests.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Summary {
+    /// Seconds from the first to the last setpoint.
+    pub duration_s: f64,
+    /// Sync Writes of goal positions sent.
+    pub setpoints: u64,
+    /// Replies retried after a timeout or a damaged packet.
+    pub retries: u64,
+    /// Largest |setpoint| per axis, degrees.
+    pub peak_deg: [f64; 3],
+    /// Time each axis spent at an angle limit, seconds.
+    pub time_at_limit_s: [f64; 3],
+    /// Stopped early by the user (Ctrl-C).
+    pub interrupted: bool,
+    /// Intervals between successive Sync Writes, seconds.
+    pub periods_s: Vec<f64>,
+    /// Present position at the end, degrees (the last one read).
+    pub final_present_deg: [f64; 3],
+}
+
+impl Summary {
+    /// The p-th percentile (0..=100) of |period − nominal|, seconds.
+    pub fn jitter_percentile_s(&self, nominal_s: f64, p: f64) -> f64 {
+        let mut d: Vec<f64> = self
+            .periods_s
+            .iter()
+            .map(|x| (x - nominal_s).abs())
+            .collect();
+        if d.is_empty() {
+            return 0.0;
+        }
+        d.sort_by(f64::total_cmp);
+        let i = ((p / 100.0) * (d.len() - 1) as f64).round() as usize;
+        d[i.min(d.len() - 1)]
+    }
+}
+
+/// A run that ended in a fault: the error, and what happened until then.
+#[derive(Debug, thiserror::Error)]
+#[error("{error}")]
+pub struct RunError {
+    /// The fault.
+    pub error: BusError,
+    /// The run until the fault (including the ease-out of the healthy joints).
+    pub summary: Box<Summary>,
+    /// Which joint failed (None: the bus itself).
+    pub joint: Option<usize>,
+}
+
+/// Which joint a bus error concerns.
+fn joint_of(servos: &Servos, e: &BusError) -> Option<usize> {
+    let id = match e {
+        BusError::Silent { id, .. }
+        | BusError::Hardware { id, .. }
+        | BusError::Protocol { id, .. }
+        | BusError::WrongModel { id, .. } => *id,
+        BusError::Open { .. } | BusError::PortGone(_) => return None,
+    };
+    servos.joints().iter().position(|j| j.id == id)
+}
+
+fn to_degrees(servos: &Servos, t: [Ticks; 3]) -> [Degrees; 3] {
+    std::array::from_fn(|i| servos.joints()[i].to_degrees(t[i]))
+}
+
+/// Runs `plan` on `servos`: torque on at the present pose, the trajectory, ease out, torque per
+/// `plan.at_end`. `stop` (Ctrl-C) starts the ease-out early.
+pub fn run(
+    servos: &mut Servos,
+    plan: &Plan<'_>,
+    clock: &mut impl Clock,
+    stop: &AtomicBool,
+) -> Result<Summary, RunError> {
+    let mut summary = Summary::default();
+    let fail = |error: BusError, mut summary: Summary, joint, servos: &Servos| {
+        summary.retries = servos.stats.retries;
+        summary.setpoints = servos.stats.setpoints;
+        RunError {
+            error,
+            summary: Box::new(summary),
+            joint,
+        }
+    };
+    let ids = servos.joints().map(|j| j.id);
+    // Start from where the head is: goals := present, then torque on. No jump.
+    let (present, _) = match servos.present() {
+        Ok(p) => p,
+        Err(e) => {
+            let j = joint_of(servos, &e);
+            return Err(fail(e, summary, j, servos));
+        }
+    };
+    let started = servos
+        .write_goals(present, [true; 3])
+        .and_then(|()| servos.set_torque(&ids, true));
+    if let Err(e) = started {
+        let j = joint_of(servos, &e);
+        return Err(fail(e, summary, j, servos));
+    }
+    let mut shaper = Shaper::new(plan.shaper);
+    let dt = f64::from(shaper.dt());
+    let t0 = clock.now_s();
+    shaper.start(0.0, to_degrees(servos, present));
+    let end = plan.trajectory.time_s.last().copied().unwrap_or(0.0);
+    let budget = end + 2.0 * f64::from(plan.shaper.ease_s) + 2.0;
+    summary.periods_s.reserve(((budget / dt) as usize) + 16);
+    let mut active = [true; 3];
+    let mut fault: Option<(BusError, Option<usize>)> = None;
+    let mut stopping = false;
+    let mut last_write: Option<Instant> = None;
+    let mut last_present = to_degrees(servos, present).map(|d| f64::from(d.0));
+    let mut k: u64 = 0;
+    loop {
+        k += 1;
+        let t = k as f64 * dt;
+        clock.wait_until(t0 + t);
+        let wants_stop = stop.load(Ordering::Relaxed) && !stopping;
+        if (t > end || wants_stop || fault.is_some()) && !stopping {
+            stopping = true;
+            summary.interrupted = wants_stop;
+            shaper.stop(t as f32);
+        }
+        let (target, speech) = plan.trajectory.at(t);
+        let o = shaper.step(t as f32, target.map(Degrees), speech);
+        let goals: [Ticks; 3] = std::array::from_fn(|i| servos.joints()[i].to_ticks(o.setpoint[i]));
+        let now = Instant::now();
+        if let Some(prev) = last_write {
+            summary
+                .periods_s
+                .push(now.duration_since(prev).as_secs_f64());
+        }
+        last_write = Some(now);
+        if let Err(e) = servos.write_goals(goals, active) {
+            summary.duration_s = t;
+            return Err(fail(e, summary, None, servos));
+        }
+        for i in 0..3 {
+            let a = f64::from(o.setpoint[i].0);
+            summary.peak_deg[i] = summary.peak_deg[i].max(a.abs());
+            if o.at_limit[i] {
+                summary.time_at_limit_s[i] += dt;
+            }
+        }
+        summary.duration_s = t;
+        if o.phase == Phase::Stopped || t > budget {
+            break;
+        }
+        if fault.is_some() {
+            // Open loop while the healthy joints ease out: a lost servo would stall each read.
+            continue;
+        }
+        let checked = servos.present().and_then(|(p, alerts)| {
+            last_present = to_degrees(servos, p).map(|d| f64::from(d.0));
+            let polled = plan.health_every > 0 && k.is_multiple_of(u64::from(plan.health_every));
+            let alerts = if polled { [true; 3] } else { alerts };
+            match servos.hardware_error(alerts)? {
+                Some((i, status)) => Err(BusError::Hardware {
+                    id: ids[i],
+                    axis: nod_core::Axis::ALL[i].name(),
+                    status,
+                }),
+                None => Ok(()),
+            }
+        });
+        match checked {
+            Ok(()) => {}
+            Err(e @ BusError::PortGone(_)) => return Err(fail(e, summary, None, servos)),
+            Err(e) => {
+                let j = joint_of(servos, &e);
+                if let Some(i) = j {
+                    active[i] = false;
+                }
+                fault = Some((e, j));
+            }
+        }
+    }
+    summary.final_present_deg = last_present;
+    let healthy: Vec<u8> = (0..3).filter(|&i| active[i]).map(|i| ids[i]).collect();
+    let torque = if fault.is_some() {
+        plan.on_fault
+    } else {
+        plan.at_end
+    };
+    if torque == Torque::TorqueOff
+        && let Err(e) = servos.set_torque(&healthy, false)
+        && fault.is_none()
+    {
+        let j = joint_of(servos, &e);
+        return Err(fail(e, summary, j, servos));
+    }
+    match fault {
+        Some((error, joint)) => Err(fail(error, summary, joint, servos)),
+        None => {
+            summary.retries = servos.stats.retries;
+            summary.setpoints = servos.stats.setpoints;
+            Ok(summary)
+        }
+    }
+}

@@ -1,0 +1,436 @@
+//! The Dynamixel backend: the three joints' servos over `dynamixel2`, on a real serial port or
+//! the simulated head's pty (the same code path). Every multi-servo read uses the `_cb` forms
+//! and checks each ID (dynamixel2 0.9.1 hides errors otherwise); a reply that fails is read
+//! again on its own once, so one timeout is retried before a servo counts as lost.
+
+use dynamixel2::instructions::SyncWriteData;
+use dynamixel2::{ReadError, TransferError};
+use nod_core::Axis;
+use nod_core::joint::Joint;
+use nod_core::servo::Model;
+use nod_core::units::Ticks;
+
+/// Control-table addresses used by the host (X series).
+pub mod addr {
+    /// Return Delay Time (1 byte, 2 µs).
+    pub const RETURN_DELAY_TIME: u16 = 9;
+    /// Operating Mode (1 byte).
+    pub const OPERATING_MODE: u16 = 11;
+    /// Velocity Limit (4 bytes, 0.229 rpm).
+    pub const VELOCITY_LIMIT: u16 = 44;
+    /// Max Position Limit (4 bytes, ticks).
+    pub const MAX_POSITION_LIMIT: u16 = 48;
+    /// Min Position Limit (4 bytes, ticks).
+    pub const MIN_POSITION_LIMIT: u16 = 52;
+    /// Torque Enable (1 byte).
+    pub const TORQUE_ENABLE: u16 = 64;
+    /// Hardware Error Status (1 byte).
+    pub const HARDWARE_ERROR_STATUS: u16 = 70;
+    /// Bus Watchdog (1 byte, 20 ms).
+    pub const BUS_WATCHDOG: u16 = 98;
+    /// Profile Acceleration (4 bytes).
+    pub const PROFILE_ACCELERATION: u16 = 108;
+    /// Profile Velocity (4 bytes).
+    pub const PROFILE_VELOCITY: u16 = 112;
+    /// Goal Position (4 bytes, ticks).
+    pub const GOAL_POSITION: u16 = 116;
+    /// Present Current / Load (2 bytes, signed).
+    pub const PRESENT_CURRENT: u16 = 126;
+    /// Present Position (4 bytes, ticks, signed).
+    pub const PRESENT_POSITION: u16 = 132;
+    /// Present Temperature (1 byte, °C).
+    pub const PRESENT_TEMPERATURE: u16 = 146;
+}
+
+/// What went wrong on the bus, naming the servo.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    /// The port could not be opened.
+    #[error("{port}: cannot open the serial port: {error}")]
+    Open {
+        /// The port.
+        port: String,
+        /// OS error.
+        error: std::io::Error,
+    },
+    /// A servo did not answer, also on the retry.
+    #[error("servo {id} ({axis}) does not answer (no reply after one retry)")]
+    Silent {
+        /// Its ID.
+        id: u8,
+        /// Its joint.
+        axis: &'static str,
+    },
+    /// A servo reports a hardware error (Hardware Error Status bits).
+    #[error("servo {id} ({axis}) reports a hardware error: {}", hardware_error_names(*.status))]
+    Hardware {
+        /// Its ID.
+        id: u8,
+        /// Its joint.
+        axis: &'static str,
+        /// Hardware Error Status.
+        status: u8,
+    },
+    /// A servo answered with an error code, or garbage twice.
+    #[error("servo {id} ({axis}): {detail}")]
+    Protocol {
+        /// Its ID.
+        id: u8,
+        /// Its joint.
+        axis: &'static str,
+        /// What it said.
+        detail: String,
+    },
+    /// The servo at an ID is another model than `robot.toml` says.
+    #[error("servo {id} ({axis}) is model number {found}, but robot.toml says {expected}")]
+    WrongModel {
+        /// Its ID.
+        id: u8,
+        /// Its joint.
+        axis: &'static str,
+        /// Model number it reports.
+        found: u16,
+        /// The configured model.
+        expected: &'static str,
+    },
+    /// The serial port failed (unplugged adapter, closed pty).
+    #[error("the serial port went away: {0}")]
+    PortGone(std::io::Error),
+}
+
+/// Names of the Hardware Error Status bits that are set.
+pub fn hardware_error_names(status: u8) -> String {
+    let names = [
+        (0x01, "input voltage"),
+        (0x04, "overheating"),
+        (0x08, "motor encoder"),
+        (0x10, "electrical shock"),
+        (0x20, "overload"),
+    ];
+    let set: Vec<&str> = names
+        .iter()
+        .filter(|(bit, _)| status & bit != 0)
+        .map(|(_, n)| *n)
+        .collect();
+    if set.is_empty() {
+        format!("status 0x{status:02X}")
+    } else {
+        set.join(", ")
+    }
+}
+
+/// Slow-rate health of one servo.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Health {
+    /// Present Current (or Load) raw value.
+    pub current_raw: i16,
+    /// Present Temperature, °C.
+    pub temperature_c: u8,
+    /// Hardware Error Status.
+    pub hardware_error: u8,
+}
+
+/// Counters for the summary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct BusStats {
+    /// Replies that failed once and were retried.
+    pub retries: u64,
+    /// Goal-position Sync Writes sent.
+    pub setpoints: u64,
+}
+
+/// The three joints' servos on one bus.
+pub struct Servos {
+    bus: dynamixel2::Bus<Vec<u8>, Vec<u8>>,
+    joints: [Joint; 3],
+    /// Counters.
+    pub stats: BusStats,
+}
+
+impl std::fmt::Debug for Servos {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Servos")
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+/// Whether an error is the port itself failing (as opposed to one servo's reply).
+fn port_failure(e: &std::io::Error) -> bool {
+    !matches!(
+        e.kind(),
+        std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::Interrupted
+    )
+}
+
+/// A failed write: the port's fault, except a packet too large for the buffer.
+fn write_error(e: dynamixel2::WriteError, id: u8, axis: &'static str) -> BusError {
+    match e {
+        dynamixel2::WriteError::Write(e) | dynamixel2::WriteError::DiscardBuffer(e) => {
+            BusError::PortGone(e)
+        }
+        other => BusError::Protocol {
+            id,
+            axis,
+            detail: other.to_string(),
+        },
+    }
+}
+
+impl Servos {
+    /// Opens `port` at `baud` for these joints (pitch, yaw, roll).
+    pub fn open(port: &str, baud: u32, joints: [Joint; 3]) -> Result<Self, BusError> {
+        let bus = dynamixel2::Bus::open(port, baud).map_err(|error| BusError::Open {
+            port: port.to_string(),
+            error,
+        })?;
+        Ok(Self {
+            bus,
+            joints,
+            stats: BusStats::default(),
+        })
+    }
+
+    /// The joints.
+    pub fn joints(&self) -> &[Joint; 3] {
+        &self.joints
+    }
+
+    fn ids(&self) -> [u8; 3] {
+        self.joints.map(|j| j.id)
+    }
+
+    fn axis_of(&self, id: u8) -> &'static str {
+        self.joints
+            .iter()
+            .position(|j| j.id == id)
+            .map_or("unknown joint", |i| Axis::ALL[i].name())
+    }
+
+    /// Classifies a failed transfer with servo `id`.
+    fn transfer_error(&self, id: u8, e: TransferError) -> BusError {
+        let axis = self.axis_of(id);
+        match e {
+            TransferError::WriteError(w) => write_error(w, id, axis),
+            TransferError::ReadError(r) => self.read_error(id, r),
+        }
+    }
+
+    fn read_error(&self, id: u8, e: ReadError) -> BusError {
+        let axis = self.axis_of(id);
+        match e {
+            ReadError::Io(e) if port_failure(&e) => BusError::PortGone(e),
+            ReadError::Io(_) => BusError::Silent { id, axis },
+            other => BusError::Protocol {
+                id,
+                axis,
+                detail: other.to_string(),
+            },
+        }
+    }
+
+    /// Reads `count` bytes at `address` from one servo, retrying once after a timeout or a
+    /// damaged reply. Returns the data and the reply's alert bit.
+    fn read_one(&mut self, id: u8, address: u16, count: u16) -> Result<(Vec<u8>, bool), BusError> {
+        let mut last = None;
+        for attempt in 0..2 {
+            match self.bus.read(id, address, count) {
+                Ok(r) => return Ok((r.data, r.alert)),
+                Err(e) => {
+                    let e = self.transfer_error(id, e);
+                    if matches!(e, BusError::PortGone(_)) {
+                        return Err(e);
+                    }
+                    if attempt == 0 {
+                        self.stats.retries += 1;
+                    }
+                    last = Some(e);
+                }
+            }
+        }
+        Err(last.unwrap_or(BusError::Silent {
+            id,
+            axis: self.axis_of(id),
+        }))
+    }
+
+    /// Writes `data` at `address` of one servo (retried once), checking its status reply.
+    pub fn write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<(), BusError> {
+        let mut last = None;
+        for attempt in 0..2 {
+            match self.bus.write(id, address, data) {
+                Ok(_) => return Ok(()),
+                Err(e) => {
+                    let e = self.transfer_error(id, e);
+                    if !matches!(e, BusError::Silent { .. }) || attempt == 1 {
+                        return Err(e);
+                    }
+                    self.stats.retries += 1;
+                    last = Some(e);
+                }
+            }
+        }
+        Err(last.unwrap_or(BusError::Silent {
+            id,
+            axis: self.axis_of(id),
+        }))
+    }
+
+    /// Reads a 1-, 2- or 4-byte little-endian value (sign-extended for 4 bytes).
+    pub fn read_value(&mut self, id: u8, address: u16, size: u16) -> Result<i64, BusError> {
+        let (d, _) = self.read_one(id, address, size)?;
+        Ok(match *d.as_slice() {
+            [a] => i64::from(a),
+            [a, b] => i64::from(i16::from_le_bytes([a, b])),
+            [a, b, c, e] => i64::from(i32::from_le_bytes([a, b, c, e])),
+            _ => {
+                return Err(BusError::Protocol {
+                    id,
+                    axis: self.axis_of(id),
+                    detail: format!("expected {size} bytes, got {}", d.len()),
+                });
+            }
+        })
+    }
+
+    /// Pings each joint's servo and checks it is the configured model.
+    pub fn check_models(&mut self) -> Result<[u8; 3], BusError> {
+        let mut firmware = [0; 3];
+        for (i, j) in self.joints.iter().enumerate() {
+            let mut reply = self.bus.ping(j.id);
+            if reply.is_err() {
+                self.stats.retries += 1;
+                reply = self.bus.ping(j.id);
+            }
+            let p = reply.map_err(|e| self.transfer_error(j.id, e))?.data;
+            if p.model != j.model.number() {
+                return Err(BusError::WrongModel {
+                    id: j.id,
+                    axis: Axis::ALL[i].name(),
+                    found: p.model,
+                    expected: j.model.name(),
+                });
+            }
+            firmware[i] = p.firmware;
+        }
+        Ok(firmware)
+    }
+
+    /// Torque on or off for the servos with these IDs.
+    pub fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
+        for &id in ids {
+            self.write(id, addr::TORQUE_ENABLE, &[u8::from(on)])?;
+        }
+        Ok(())
+    }
+
+    /// A Sync Read of one 4-byte value from every joint, every ID checked; a failed reply is
+    /// read again on its own. The first error is returned with the IDs it concerns.
+    fn sync_read_u32(&mut self, address: u16) -> Result<([i32; 3], [bool; 3]), BusError> {
+        let ids = self.ids();
+        let mut got: [Option<(i32, bool)>; 3] = [None; 3];
+        let mut failed = Vec::new();
+        let sent = self.bus.sync_read_u32_cb(&ids, address, |r| match r {
+            Ok(r) => {
+                if let Some(i) = ids.iter().position(|&id| id == r.motor_id) {
+                    got[i] = Some((r.data as i32, r.alert));
+                }
+            }
+            Err(ReadError::Io(e)) if port_failure(&e) => failed.push(Some(e)),
+            Err(_) => failed.push(None),
+        });
+        if let Err(e) = sent {
+            return Err(write_error(e, ids[0], self.axis_of(ids[0])));
+        }
+        if let Some(Some(e)) = failed.into_iter().find(Option::is_some) {
+            return Err(BusError::PortGone(e));
+        }
+        let mut out = ([0; 3], [false; 3]);
+        for (i, g) in got.iter().enumerate() {
+            let (v, alert) = match g {
+                Some(x) => *x,
+                None => {
+                    self.stats.retries += 1;
+                    let (d, alert) = self.read_one(ids[i], address, 4)?;
+                    let b: [u8; 4] = d.as_slice().try_into().map_err(|_| BusError::Protocol {
+                        id: ids[i],
+                        axis: self.axis_of(ids[i]),
+                        detail: format!("expected 4 bytes, got {}", d.len()),
+                    })?;
+                    (i32::from_le_bytes(b), alert)
+                }
+            };
+            out.0[i] = v;
+            out.1[i] = alert;
+        }
+        Ok(out)
+    }
+
+    /// Present positions (pitch, yaw, roll), and each reply's alert bit.
+    pub fn present(&mut self) -> Result<([Ticks; 3], [bool; 3]), BusError> {
+        let (v, alert) = self.sync_read_u32(addr::PRESENT_POSITION)?;
+        Ok((v.map(Ticks), alert))
+    }
+
+    /// One Sync Write of goal positions to the joints marked `active`.
+    pub fn write_goals(&mut self, goals: [Ticks; 3], active: [bool; 3]) -> Result<(), BusError> {
+        // The active joints first, then a slice of them: no allocation on the control loop.
+        let mut data: [SyncWriteData<[u8; 4]>; 3] = std::array::from_fn(|_| SyncWriteData {
+            motor_id: 0,
+            data: [0u8; 4],
+        });
+        let mut n = 0;
+        for i in (0..3).filter(|&i| active[i]) {
+            data[n] = SyncWriteData {
+                motor_id: self.joints[i].id,
+                data: goals[i].0.to_le_bytes(),
+            };
+            n += 1;
+        }
+        if n == 0 {
+            return Ok(());
+        }
+        self.bus
+            .sync_write(addr::GOAL_POSITION, 4, &data[..n])
+            .map_err(|e| write_error(e, 0xFE, "all joints"))?;
+        self.stats.setpoints += 1;
+        Ok(())
+    }
+
+    /// Current, temperature and hardware error status of every joint (the slow-rate read).
+    pub fn health(&mut self) -> Result<[Health; 3], BusError> {
+        let mut h = [Health::default(); 3];
+        for (i, id) in self.ids().into_iter().enumerate() {
+            h[i].hardware_error = self.read_value(id, addr::HARDWARE_ERROR_STATUS, 1)? as u8;
+            h[i].temperature_c = self.read_value(id, addr::PRESENT_TEMPERATURE, 1)? as u8;
+            h[i].current_raw = self.read_value(id, addr::PRESENT_CURRENT, 2)? as i16;
+        }
+        Ok(h)
+    }
+
+    /// The first joint whose servo reports a hardware error.
+    pub fn hardware_error(&mut self, alerts: [bool; 3]) -> Result<Option<(usize, u8)>, BusError> {
+        for (i, &alert) in alerts.iter().enumerate() {
+            if alert {
+                let id = self.joints[i].id;
+                let status = self.read_value(id, addr::HARDWARE_ERROR_STATUS, 1)? as u8;
+                if status != 0 {
+                    return Ok(Some((i, status)));
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    /// The model of joint `i`.
+    pub fn model(&self, i: usize) -> Model {
+        self.joints[i].model
+    }
+
+    /// Direct access for `scan` and `config apply`.
+    pub fn raw(&mut self) -> &mut dynamixel2::Bus<Vec<u8>, Vec<u8>> {
+        &mut self.bus
+    }
+}

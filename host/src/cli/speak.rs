@@ -1,0 +1,222 @@
+//! `nod speak [IN.wav] [--robot robot.toml] [--sim] [--render OUT.mp4]`: speech in, a moving
+//! head out. Features → network → shaper → bus, on the simulated head when no robot is
+//! configured (or with `--sim`), on the robot's servos otherwise.
+
+use super::limits::read_trajectory;
+use super::render::render;
+use super::sim::world_for;
+use anyhow::{Context, Result, bail};
+use nod::bus::control::{Clock, Plan, RunError, StepClock, Summary, WallClock, run};
+use nod::bus::port;
+use nod::bus::servos::Servos;
+use nod::robot::Robot;
+use nod_core::Axis;
+use nod_sim::faults::Faults;
+use nod_sim::render::Look;
+use nod_sim::server::{self, Server};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// Arguments of `nod speak`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Speech (WAV). Default: the bundled sample.
+    input: Option<PathBuf>,
+    /// Robot configuration (missing = the built-in default, on the simulated head).
+    #[arg(long, default_value = "robot.toml")]
+    robot: PathBuf,
+    /// Drive the simulated head even when a robot is configured.
+    #[arg(long)]
+    sim: bool,
+    /// Serial port, overriding robot.toml's bus.port.
+    #[arg(long)]
+    port: Option<String>,
+    /// Model file (default: the bundled model).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Write a video of the simulated head with the speech (needs the simulated head).
+    #[arg(long, value_name = "OUT.mp4")]
+    render: Option<PathBuf>,
+    /// Write the simulated head's telemetry (commanded vs simulated angles) as CSV.
+    #[arg(long, value_name = "CSV")]
+    telemetry: Option<PathBuf>,
+    /// Simulated head in lockstep: as fast as possible, deterministic (for tests and previews).
+    #[arg(long)]
+    lockstep: bool,
+    /// Faults to inject into the simulated head (as `nod sim --fault`).
+    #[arg(long, value_name = "SPEC")]
+    fault: Vec<String>,
+}
+
+/// Telemetry collected in memory from the in-process simulator.
+#[derive(Clone, Default)]
+struct Sink(Arc<Mutex<Vec<u8>>>);
+
+impl Write for Sink {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
+    let peaks = Axis::ALL
+        .iter()
+        .zip(s.peak_deg)
+        .map(|(a, p)| format!("{} {p:.1}°", a.name()))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let limits = Axis::ALL
+        .iter()
+        .zip(s.time_at_limit_s)
+        .map(|(a, t)| format!("{} {t:.2} s", a.name()))
+        .collect::<Vec<_>>()
+        .join(", ");
+    eprintln!(
+        "nod speak: {target}: {:.2} s, {} setpoints, {} bus errors retried, {}{}",
+        s.duration_s,
+        s.setpoints,
+        s.retries,
+        match period_s {
+            Some(p) => format!(
+                "setpoint period jitter p99 {:.2} ms",
+                s.jitter_percentile_s(p, 99.0) * 1e3
+            ),
+            None => "lockstep clock".into(),
+        },
+        if s.interrupted { " (interrupted)" } else { "" }
+    );
+    eprintln!("nod speak: peak angles {peaks}; time at limits {limits}");
+}
+
+/// Runs the command.
+pub fn run_cmd(args: &Args) -> Result<()> {
+    let robot = Robot::load(Some(&args.robot))?;
+    let use_sim = args.sim || robot.source.is_none();
+    if !use_sim && (args.render.is_some() || args.telemetry.is_some() || args.lockstep) {
+        bail!("--render, --telemetry and --lockstep need the simulated head: add --sim");
+    }
+    if !use_sim && !args.fault.is_empty() {
+        bail!("--fault injects faults into the simulated head: add --sim");
+    }
+    let input = args.input.clone().unwrap_or_else(|| {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/speech/arctic_a0007.wav")
+    });
+    let trajectory = read_trajectory(&input, args.model.as_deref())?;
+    let plan = Plan {
+        trajectory: &trajectory,
+        shaper: robot.shaper,
+        at_end: robot.bus.at_end,
+        on_fault: robot.bus.on_fault,
+        health_every: (robot.shaper.control_rate_hz / 10.0).round().max(1.0) as u32,
+    };
+    let period_s = 1.0 / f64::from(robot.shaper.control_rate_hz);
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")?;
+
+    if !use_sim {
+        let path = port::resolve(args.port.as_deref().unwrap_or(&robot.bus.port))?;
+        let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
+        servos.check_models()?;
+        let result = run(&mut servos, &plan, &mut WallClock::start(), &stop);
+        return finish(result, Some(period_s), &path);
+    }
+
+    let mut faults = Faults::none();
+    for spec in &args.fault {
+        faults.add_spec(spec)?;
+    }
+    let sink = Sink::default();
+    let options = server::Options {
+        clock: if args.lockstep {
+            server::Clock::Lockstep { period_s }
+        } else {
+            server::Clock::RealTime
+        },
+        wire_timing: false,
+        faults,
+        telemetry: Some(Box::new(sink.clone())),
+    };
+    let sim = Server::start(world_for(&robot)?, options)?;
+    let path = sim.path().display().to_string();
+    let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
+    let result = servos
+        .check_models()
+        .map_err(anyhow::Error::from)
+        .and_then(|_| {
+            let mut clock: Box<dyn Clock> = if args.lockstep {
+                Box::new(StepClock::default())
+            } else {
+                Box::new(WallClock::start())
+            };
+            Ok(run(&mut servos, &plan, &mut clock, &stop))
+        });
+    drop(servos);
+    sim.stop()?;
+    let telemetry = sink
+        .0
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .clone();
+    if let Some(p) = &args.telemetry {
+        write_whole(p, &telemetry)?;
+    }
+    let shown = (!args.lockstep).then_some(period_s);
+    let outcome = finish(result?, shown, "simulated head");
+    if let Some(out) = &args.render {
+        let text = String::from_utf8_lossy(&telemetry);
+        let rows = super::render::parse_telemetry(&text, "the simulated head's telemetry")?;
+        let look = Look {
+            width: 640,
+            height: 480,
+            fast: false,
+        };
+        let n = render(&rows, out, Some(&input), None, 30, look)?;
+        eprintln!(
+            "nod speak: wrote {} ({n} frames at 30 fps, with the speech)",
+            out.display()
+        );
+    }
+    outcome
+}
+
+fn finish(result: Result<Summary, RunError>, period_s: Option<f64>, target: &str) -> Result<()> {
+    match result {
+        Ok(s) => {
+            print_summary(&s, period_s, target);
+            Ok(())
+        }
+        Err(e) => {
+            print_summary(&e.summary, period_s, target);
+            let what = match e.joint {
+                Some(_) => "the other joints eased to neutral",
+                None => "stopped",
+            };
+            bail!("{} ({what})", e.error)
+        }
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file, so a failure leaves no partial file.
+fn write_whole(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)
+        .with_context(|| format!("creating a file in {}", dir.display()))?;
+    tmp.write_all(bytes)?;
+    tmp.persist(path)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
