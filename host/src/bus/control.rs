@@ -118,6 +118,10 @@ pub struct Summary {
     pub periods_s: Vec<f64>,
     /// Present position at the end, degrees (the last one read).
     pub final_present_deg: [f64; 3],
+    /// Every setpoint sent, degrees (pitch, yaw, roll), one per cycle.
+    pub setpoints_deg: Vec<[f64; 3]>,
+    /// Present position before motion started, degrees.
+    pub start_present_deg: [f64; 3],
 }
 
 impl Summary {
@@ -154,6 +158,7 @@ fn joint_of(servos: &Servos, e: &BusError) -> Option<usize> {
     let id = match e {
         BusError::Silent { id, .. }
         | BusError::Hardware { id, .. }
+        | BusError::Damaged { id, .. }
         | BusError::Protocol { id, .. }
         | BusError::WrongModel { id, .. } => *id,
         BusError::Open { .. } | BusError::PortGone(_) => return None,
@@ -206,11 +211,13 @@ pub fn run(
     let end = plan.trajectory.time_s.last().copied().unwrap_or(0.0);
     let budget = end + 2.0 * f64::from(plan.shaper.ease_s) + 2.0;
     summary.periods_s.reserve(((budget / dt) as usize) + 16);
+    summary.setpoints_deg.reserve(((budget / dt) as usize) + 16);
     let mut active = [true; 3];
     let mut fault: Option<(BusError, Option<usize>)> = None;
     let mut stopping = false;
     let mut last_write: Option<Instant> = None;
     let mut last_present = to_degrees(servos, present).map(|d| f64::from(d.0));
+    summary.start_present_deg = last_present;
     let mut k: u64 = 0;
     loop {
         k += 1;
@@ -236,6 +243,9 @@ pub fn run(
             summary.duration_s = t;
             return Err(fail(e, summary, None, servos));
         }
+        summary
+            .setpoints_deg
+            .push(o.setpoint.map(|d| f64::from(d.0)));
         for i in 0..3 {
             let a = f64::from(o.setpoint[i].0);
             summary.peak_deg[i] = summary.peak_deg[i].max(a.abs());
@@ -274,6 +284,13 @@ pub fn run(
                 }
                 fault = Some((e, j));
             }
+        }
+    }
+    // Where the healthy joints ended, read one by one (this also makes sure every goal sent
+    // has been taken by the bus before torque is handled).
+    for i in (0..3).filter(|&i| active[i]) {
+        if let Ok(v) = servos.read_value(ids[i], super::servos::addr::PRESENT_POSITION, 4) {
+            last_present[i] = f64::from(servos.joints()[i].to_degrees(Ticks(v as i32)).0);
         }
     }
     summary.final_present_deg = last_present;

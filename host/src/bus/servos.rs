@@ -71,7 +71,18 @@ pub enum BusError {
         /// Hardware Error Status.
         status: u8,
     },
-    /// A servo answered with an error code, or garbage twice.
+    /// A servo's reply arrived damaged (bad CRC, wrong ID or length), also on the retry.
+    #[error("servo {id} ({axis}): damaged reply: {detail}")]
+    Damaged {
+        /// Its ID.
+        id: u8,
+        /// Its joint.
+        axis: &'static str,
+        /// What was wrong with it.
+        detail: String,
+    },
+    /// A servo refused an instruction (its status error code), or the packet could not be
+    /// built.
     #[error("servo {id} ({axis}): {detail}")]
     Protocol {
         /// Its ID.
@@ -223,7 +234,12 @@ impl Servos {
         match e {
             ReadError::Io(e) if port_failure(&e) => BusError::PortGone(e),
             ReadError::Io(_) => BusError::Silent { id, axis },
-            other => BusError::Protocol {
+            ReadError::MotorError(m) => BusError::Protocol {
+                id,
+                axis,
+                detail: format!("status error {}", m.error_number()),
+            },
+            other => BusError::Damaged {
                 id,
                 axis,
                 detail: other.to_string(),
@@ -264,7 +280,8 @@ impl Servos {
                 Ok(_) => return Ok(()),
                 Err(e) => {
                     let e = self.transfer_error(id, e);
-                    if !matches!(e, BusError::Silent { .. }) || attempt == 1 {
+                    let transient = matches!(e, BusError::Silent { .. } | BusError::Damaged { .. });
+                    if !transient || attempt == 1 {
                         return Err(e);
                     }
                     self.stats.retries += 1;

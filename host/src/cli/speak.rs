@@ -150,17 +150,14 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     let sim = Server::start(world_for(&robot)?, options)?;
     let path = sim.path().display().to_string();
     let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
-    let result = servos
-        .check_models()
-        .map_err(anyhow::Error::from)
-        .and_then(|_| {
-            let mut clock: Box<dyn Clock> = if args.lockstep {
-                Box::new(StepClock::default())
-            } else {
-                Box::new(WallClock::start())
-            };
-            Ok(run(&mut servos, &plan, &mut clock, &stop))
-        });
+    let result = servos.check_models().map(|_| {
+        let mut clock: Box<dyn Clock> = if args.lockstep {
+            Box::new(StepClock::default())
+        } else {
+            Box::new(WallClock::start())
+        };
+        run(&mut servos, &plan, &mut clock, &stop)
+    });
     drop(servos);
     sim.stop()?;
     let telemetry = sink

@@ -1,0 +1,364 @@
+//! Driving the servos end to end: the Dynamixel backend and the control loop against the
+//! simulated head over its pty (lockstep), and — with `NOD_PORT=/dev/ttyUSB0` — the same test
+//! bodies against a real robot configured by `NOD_ROBOT` (default: the built-in robot.toml).
+//! Every fault the simulator can inject: no panic, no setpoint outside a limit, no jump, a
+//! clear error, and the head ends at neutral, holding or limp as configured.
+
+use nod::bus::control::{Plan, RunError, StepClock, Summary, WallClock, run};
+use nod::bus::servos::{BusError, Servos};
+use nod::motion::Trajectory;
+use nod::robot::{Robot, Torque};
+use nod_sim::faults::Faults;
+use nod_sim::server::{Clock, Options, Server};
+use nod_sim::table::addr;
+use nod_sim::world::World;
+use std::sync::atomic::AtomicBool;
+
+fn robot() -> Robot {
+    let path = std::env::var_os("NOD_ROBOT").map(std::path::PathBuf::from);
+    Robot::load(path.as_deref()).expect("robot.toml")
+}
+
+/// 3 s of speech-driven targets that overshoot every limit (±80° yaw, ±40° pitch, ±30° roll).
+fn wild_trajectory() -> Trajectory {
+    let n = 300;
+    let time_s: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
+    let angles = time_s
+        .iter()
+        .map(|t| {
+            let w = std::f64::consts::TAU * 0.7 * t;
+            [
+                40.0 * w.sin(),
+                80.0 * (0.8 * w).sin(),
+                30.0 * (1.3 * w).cos(),
+            ]
+            .map(|a| a as f32)
+        })
+        .collect();
+    Trajectory {
+        time_s,
+        angles,
+        speech: vec![true; n],
+    }
+}
+
+fn plan<'a>(robot: &Robot, trajectory: &'a Trajectory, on_fault: Torque) -> Plan<'a> {
+    Plan {
+        trajectory,
+        shaper: robot.shaper,
+        at_end: robot.bus.at_end,
+        on_fault,
+        health_every: 10,
+    }
+}
+
+/// The simulated head, optionally posed and with faults, in lockstep.
+fn sim(robot: &Robot, pose_deg: [f64; 3], faults: &str) -> Server {
+    let mut world = World::new(robot.shaper.joints).expect("head");
+    world.place_deg(pose_deg);
+    let mut f = Faults::none();
+    f.add_spec(faults).expect("fault spec");
+    let options = Options {
+        clock: Clock::Lockstep {
+            period_s: 1.0 / f64::from(robot.shaper.control_rate_hz),
+        },
+        faults: f,
+        ..Options::default()
+    };
+    Server::start(world, options).expect("simulator")
+}
+
+/// Checks that hold for every run, faulty or not: inside the limits, within the velocity limit
+/// from one setpoint to the next, starting at the present pose.
+fn assert_safe(robot: &Robot, s: &Summary) {
+    let dt = 1.0 / f64::from(robot.shaper.control_rate_hz);
+    let joints = robot.shaper.joints;
+    let mut prev = s.start_present_deg;
+    for (k, sp) in s.setpoints_deg.iter().enumerate() {
+        for i in 0..3 {
+            let j = joints[i];
+            assert!(
+                sp[i] >= f64::from(j.min.0) - 1e-3 && sp[i] <= f64::from(j.max.0) + 1e-3,
+                "setpoint {k} axis {i}: {} outside {:?}..{:?}",
+                sp[i],
+                j.min,
+                j.max
+            );
+            let step = (sp[i] - prev[i]).abs();
+            let allowed = f64::from(j.max_velocity.0) * dt + 0.1;
+            assert!(
+                step <= allowed,
+                "jump at setpoint {k} axis {i}: {step}° > {allowed}°"
+            );
+        }
+        prev = *sp;
+    }
+}
+
+fn assert_ends_at_neutral(robot: &Robot, s: &Summary, axes: &[usize]) {
+    let last = s.setpoints_deg.last().expect("setpoints");
+    for &i in axes {
+        let n = f64::from(robot.shaper.neutral[i].0);
+        assert!(
+            (last[i] - n).abs() < 0.1,
+            "axis {i} ends at {} not neutral {n}",
+            last[i]
+        );
+    }
+}
+
+/// Runs the wild trajectory on `port`, in lockstep (simulated) or on the wall clock (real).
+fn drive(robot: &Robot, port: &str, lockstep: bool, on_fault: Torque) -> Result<Summary, RunError> {
+    let traj = wild_trajectory();
+    let mut servos = Servos::open(port, robot.bus.baud_rate, robot.shaper.joints).expect("open");
+    servos.check_models().expect("the configured models answer");
+    let stop = AtomicBool::new(false);
+    let p = plan(robot, &traj, on_fault);
+    if lockstep {
+        run(&mut servos, &p, &mut StepClock::default(), &stop)
+    } else {
+        run(&mut servos, &p, &mut WallClock::start(), &stop)
+    }
+}
+
+/// The test body shared by the simulated head and a real robot.
+fn full_run_is_safe_and_ends_at_neutral(port: &str, lockstep: bool) -> Summary {
+    let robot = robot();
+    let s = drive(&robot, port, lockstep, Torque::Hold).expect("a clean run");
+    assert_safe(&robot, &s);
+    assert_ends_at_neutral(&robot, &s, &[0, 1, 2]);
+    let limited = s.time_at_limit_s.iter().filter(|t| **t > 0.1).count();
+    assert!(
+        limited >= 2,
+        "the wild input reaches the limits: {:?}",
+        s.time_at_limit_s
+    );
+    for i in 0..3 {
+        assert!(
+            s.final_present_deg[i].abs() < 3.0,
+            "present at the end: {:?}",
+            s.final_present_deg
+        );
+    }
+    s
+}
+
+#[test]
+fn a_run_on_the_simulated_head_is_safe_and_ends_at_neutral_then_limp() {
+    let robot = robot();
+    let server = sim(&robot, [0.0; 3], "");
+    let s = full_run_is_safe_and_ends_at_neutral(&server.path().display().to_string(), true);
+    assert_eq!(s.retries, 0);
+    assert!(s.setpoints > 300, "{} setpoints", s.setpoints);
+    let world = server.world();
+    // Default at_end = "torque-off".
+    for j in robot.shaper.joints {
+        let servo = world.bus().servo(j.id).expect("servo");
+        assert_eq!(
+            servo.get(addr::TORQUE_ENABLE),
+            0,
+            "servo {} limp at the end",
+            j.id
+        );
+    }
+}
+
+#[test]
+fn a_run_on_the_real_robot_when_nod_port_is_set() {
+    let Some(port) = std::env::var_os("NOD_PORT") else {
+        eprintln!(
+            "skipped: NOD_PORT is not set (set it to the robot's serial port to run this on hardware)"
+        );
+        return;
+    };
+    let s = full_run_is_safe_and_ends_at_neutral(&port.to_string_lossy(), false);
+    eprintln!(
+        "real robot: {} setpoints, {} retries",
+        s.setpoints, s.retries
+    );
+}
+
+#[test]
+fn motion_starts_from_where_the_head_is() {
+    let robot = robot();
+    let server = sim(&robot, [-10.0, 30.0, 8.0], "");
+    let s = drive(
+        &robot,
+        &server.path().display().to_string(),
+        true,
+        Torque::Hold,
+    )
+    .expect("run");
+    for i in 0..3 {
+        let first = s.setpoints_deg[0][i];
+        assert!(
+            (first - s.start_present_deg[i]).abs() < 1.5,
+            "axis {i}: first setpoint {first} vs present {}",
+            s.start_present_deg[i]
+        );
+    }
+    assert!(
+        (s.start_present_deg[1] - 30.0).abs() < 0.2,
+        "{:?}",
+        s.start_present_deg
+    );
+    assert_safe(&robot, &s);
+}
+
+#[test]
+fn ctrl_c_eases_to_neutral_before_torque_off() {
+    let robot = robot();
+    let server = sim(&robot, [0.0; 3], "");
+    let traj = wild_trajectory();
+    let mut servos = Servos::open(
+        &server.path().display().to_string(),
+        1_000_000,
+        robot.shaper.joints,
+    )
+    .expect("open");
+    let stop = AtomicBool::new(false);
+    struct StopAt<'a>(StepClock, &'a AtomicBool);
+    impl nod::bus::control::Clock for StopAt<'_> {
+        fn now_s(&self) -> f64 {
+            self.0.now_s()
+        }
+        fn wait_until(&mut self, t: f64) {
+            self.0.wait_until(t);
+            if t >= 1.2 {
+                self.1.store(true, std::sync::atomic::Ordering::Relaxed);
+            }
+        }
+    }
+    let s = run(
+        &mut servos,
+        &plan(&robot, &traj, Torque::Hold),
+        &mut StopAt(StepClock::default(), &stop),
+        &stop,
+    )
+    .expect("run");
+    assert!(s.interrupted);
+    assert!(s.duration_s < 3.0, "stopped early: {}", s.duration_s);
+    assert_safe(&robot, &s);
+    assert_ends_at_neutral(&robot, &s, &[0, 1, 2]);
+}
+
+/// One fault scenario: the run's result, the summary, and the simulator at the end.
+fn with_fault(spec: &str) -> (Result<Summary, RunError>, Server) {
+    let robot = robot();
+    let server = sim(&robot, [0.0; 3], spec);
+    let r = drive(
+        &robot,
+        &server.path().display().to_string(),
+        true,
+        Torque::Hold,
+    );
+    (r, server)
+}
+
+#[test]
+fn transient_faults_are_retried_and_the_run_completes() {
+    let robot = robot();
+    for spec in [
+        "drop=0.03,seed=1",
+        "crc=0.03,seed=2",
+        "garbage=0.05,seed=3",
+        "late=0.01:60,seed=4",
+    ] {
+        let (r, _server) = with_fault(spec);
+        let s = r.unwrap_or_else(|e| panic!("{spec}: {e}"));
+        // Noise before a reply is skipped by the client's framing; the others cost a retry.
+        assert!(
+            s.retries > 0 || spec.starts_with("garbage"),
+            "{spec}: faults retried"
+        );
+        assert_safe(&robot, &s);
+        assert_ends_at_neutral(&robot, &s, &[0, 1, 2]);
+    }
+}
+
+#[test]
+fn a_lost_or_failing_servo_stops_the_run_and_the_others_ease_to_neutral_and_hold() {
+    let robot = robot();
+    for (spec, id, what) in [
+        ("vanish=3@1.0", 3u8, "does not answer"),
+        ("overload=2@1.0", 2, "overload"),
+        ("overheat=1@1.5", 1, "overheating"),
+    ] {
+        let (r, server) = with_fault(spec);
+        let e = r.expect_err(spec);
+        let msg = e.error.to_string();
+        assert!(
+            msg.contains(&format!("servo {id}")) && msg.contains(what),
+            "{spec}: {msg}"
+        );
+        let failed = robot.shaper.joints.iter().position(|j| j.id == id);
+        assert_eq!(e.joint, failed, "{spec}");
+        assert_safe(&robot, &e.summary);
+        let healthy: Vec<usize> = (0..3).filter(|i| Some(*i) != failed).collect();
+        assert_ends_at_neutral(&robot, &e.summary, &healthy);
+        assert!(e.summary.duration_s < 3.0, "{spec}: stopped early");
+        // on_fault = hold: the healthy servos keep their torque, holding neutral.
+        let world = server.world();
+        for &i in &healthy {
+            let j = robot.shaper.joints[i];
+            let s = world.bus().servo(j.id).expect("servo");
+            assert_eq!(
+                s.get(addr::TORQUE_ENABLE),
+                1,
+                "{spec}: servo {} holds",
+                j.id
+            );
+            let goal = j.to_degrees(nod_core::units::Ticks(s.get(addr::GOAL_POSITION) as i32));
+            assert!(
+                goal.0.abs() < 0.1,
+                "{spec}: servo {} holds neutral, goal {goal:?}",
+                j.id
+            );
+        }
+    }
+}
+
+#[test]
+fn on_fault_torque_off_leaves_the_healthy_servos_limp() {
+    let robot = robot();
+    let server = sim(&robot, [0.0; 3], "vanish=3@1.0");
+    let e = drive(
+        &robot,
+        &server.path().display().to_string(),
+        true,
+        Torque::TorqueOff,
+    )
+    .expect_err("fault");
+    assert!(matches!(e.error, BusError::Silent { id: 3, .. }));
+    let world = server.world();
+    for id in [1u8, 2] {
+        assert_eq!(
+            world
+                .bus()
+                .servo(id)
+                .expect("servo")
+                .get(addr::TORQUE_ENABLE),
+            0
+        );
+    }
+}
+
+#[test]
+fn the_port_going_away_stops_at_once_with_a_clear_error() {
+    let robot = robot();
+    let (r, _server) = with_fault("port-gone@1.0");
+    let e = r.expect_err("port gone");
+    assert!(matches!(e.error, BusError::PortGone(_)), "{}", e.error);
+    assert!(
+        e.error.to_string().contains("serial port went away"),
+        "{}",
+        e.error
+    );
+    assert_eq!(e.joint, None);
+    assert_safe(&robot, &e.summary);
+    assert!(
+        (e.summary.duration_s - 1.0).abs() < 0.05,
+        "{}",
+        e.summary.duration_s
+    );
+}
