@@ -49,6 +49,7 @@ fn plan<'a>(robot: &Robot, trajectory: &'a Trajectory, on_fault: Torque) -> Plan
         at_end: robot.bus.at_end,
         on_fault,
         health_every: 10,
+        watchdog_ms: robot.bus.watchdog_ms,
     }
 }
 
@@ -360,5 +361,168 @@ fn the_port_going_away_stops_at_once_with_a_clear_error() {
         (e.summary.duration_s - 1.0).abs() < 0.05,
         "{}",
         e.summary.duration_s
+    );
+}
+
+mod support;
+
+/// The README's main command: `nod speak` with no flags (bundled sample, bundled model, the
+/// simulated head) — here in lockstep so the test is quick — prints its summary.
+#[test]
+fn nod_speak_with_no_robot_drives_the_simulated_head_and_prints_a_summary() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let telemetry = dir.path().join("t.csv");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_nod"))
+        .current_dir(dir.path())
+        .args(["speak", "--lockstep", "--telemetry", "t.csv"])
+        .output()
+        .expect("nod runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("simulated head:") && err.contains("setpoints"),
+        "{err}"
+    );
+    assert!(
+        err.contains("peak angles pitch") && err.contains("time at limits"),
+        "{err}"
+    );
+    let csv = std::fs::read_to_string(&telemetry).expect("telemetry");
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().expect("number")).collect())
+        .collect();
+    let moved = rows.iter().map(|r| r[5].abs()).fold(0.0f64, f64::max);
+    assert!(moved > 1.0, "the simulated head turned: peak yaw {moved}°");
+    let last = rows.last().expect("rows");
+    assert!(
+        last[1..4].iter().all(|a| a.abs() < 0.1),
+        "ends commanded at neutral: {last:?}"
+    );
+}
+
+#[test]
+fn nod_speak_reports_a_fault_clearly_and_renders_only_in_simulation() {
+    let out = support::nod(&["speak", "--lockstep", "--fault", "overload=2@1.0"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("servo 2 (pitch) reports a hardware error: overload")
+            && err.contains("the other joints eased to neutral"),
+        "{err}"
+    );
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = dir.path().join("robot.toml");
+    std::fs::write(&toml, nod::robot::DEFAULT_TOML).expect("write");
+    let out = support::nod(&[
+        "speak",
+        "--robot",
+        toml.to_str().expect("utf-8"),
+        "--render",
+        "x.mp4",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("add --sim"));
+}
+
+#[test]
+fn nod_speak_render_writes_a_video_with_the_speech() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mp4 = dir.path().join("head.mp4");
+    let out = support::nod(&[
+        "speak",
+        "--lockstep",
+        "--render",
+        mp4.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let probe = std::process::Command::new("ffprobe")
+        .args([
+            "-v",
+            "error",
+            "-show_entries",
+            "stream=codec_type",
+            "-of",
+            "csv=p=0",
+        ])
+        .arg(&mp4)
+        .output()
+        .expect("ffprobe");
+    let streams = String::from_utf8_lossy(&probe.stdout);
+    assert!(
+        streams.contains("video") && streams.contains("audio"),
+        "{streams}"
+    );
+}
+
+#[test]
+fn scan_config_apply_and_jog_work_on_the_simulated_head() {
+    let out = support::nod(&["scan", "--sim"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    for id in [1, 2, 3] {
+        assert!(
+            text.contains(&format!("ID   {id}  XM430-W350   firmware 48")),
+            "{text}"
+        );
+    }
+    let out = support::nod(&["config", "apply", "--sim"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Default yaw limits ±60° around 2048 on a normal mount: 2048 ∓ 683 ticks.
+    assert!(
+        text.contains("yaw   ID   1  Min Position Limit         1365"),
+        "{text}"
+    );
+    assert!(
+        text.contains("yaw   ID   1  Max Position Limit         2731"),
+        "{text}"
+    );
+    assert!(text.contains("Bus Watchdog               5"), "{text}");
+    let out = support::nod(&["jog", "yaw", "--to", "30", "--sim"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let present: f64 = text
+        .split("present ")
+        .nth(1)
+        .and_then(|s| s.split('°').next())
+        .and_then(|s| s.parse().ok())
+        .expect("present angle");
+    assert!((present - 30.0).abs() < 0.5, "{text}");
+    let out = support::nod(&["jog", "pitch", "--step", "-90", "--sim"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("outside pitch's limits"), "{err}");
+    let out = support::nod(&["jog", "elbow", "--to", "3", "--sim"]);
+    assert!(!out.status.success());
+}
+
+#[test]
+fn a_real_port_that_does_not_exist_is_a_clear_error() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = dir.path().join("robot.toml");
+    std::fs::write(
+        &toml,
+        nod::robot::DEFAULT_TOML.replace("port = \"auto\"", "port = \"/dev/nod-no-such-port\""),
+    )
+    .expect("write");
+    let out = support::nod(&["speak", "--robot", toml.to_str().expect("utf-8")]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("/dev/nod-no-such-port: cannot open the serial port"),
+        "{err}"
     );
 }

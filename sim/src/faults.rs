@@ -183,3 +183,23 @@ impl Wire {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fates_come_at_their_probabilities_independently() {
+        let mut f = Faults::none();
+        f.add_spec("crc=0.03,seed=2").expect("spec");
+        let mut w = Wire::new(f);
+        let fates: Vec<bool> = (0..100_000).map(|_| w.fate() == Fate::Corrupt).collect();
+        let n = fates.iter().filter(|c| **c).count();
+        assert!((2700..3300).contains(&n), "{n} of 100 000");
+        let pairs = fates.windows(2).filter(|w| w[0] && w[1]).count();
+        assert!(
+            pairs < 150,
+            "{pairs} back-to-back pairs (expected about 90)"
+        );
+    }
+}

@@ -35,6 +35,11 @@ impl Model {
         }
     }
 
+    /// The model with this Model Number register value.
+    pub fn from_number(n: u16) -> Option<Model> {
+        Model::ALL.into_iter().find(|m| m.number() == n)
+    }
+
     /// Looks a model up by name (case-insensitive) or model number.
     pub fn parse(s: &str) -> Option<Model> {
         Model::ALL

@@ -97,6 +97,9 @@ pub struct Plan<'a> {
     pub on_fault: Torque,
     /// Read current, temperature and hardware errors every this many cycles.
     pub health_every: u32,
+    /// Bus Watchdog to arm, ms (0 = off). Cleared first: a watchdog that fired after the last
+    /// run would otherwise make the servos ignore every goal.
+    pub watchdog_ms: u32,
 }
 
 /// What happened, for the summary line and the tests.
@@ -197,8 +200,14 @@ pub fn run(
             return Err(fail(e, summary, j, servos));
         }
     };
-    let started = servos
-        .write_goals(present, [true; 3])
+    let watchdog = (plan.watchdog_ms / 20).min(127) as u8;
+    let started = ids
+        .iter()
+        .try_for_each(|&id| {
+            servos.write(id, super::servos::addr::BUS_WATCHDOG, &[0])?;
+            servos.write(id, super::servos::addr::BUS_WATCHDOG, &[watchdog])
+        })
+        .and_then(|()| servos.write_goals(present, [true; 3]))
         .and_then(|()| servos.set_torque(&ids, true));
     if let Err(e) = started {
         let j = joint_of(servos, &e);

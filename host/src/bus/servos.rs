@@ -247,52 +247,48 @@ impl Servos {
         }
     }
 
-    /// Reads `count` bytes at `address` from one servo, retrying once after a timeout or a
-    /// damaged reply. Returns the data and the reply's alert bit.
-    fn read_one(&mut self, id: u8, address: u16, count: u16) -> Result<(Vec<u8>, bool), BusError> {
-        let mut last = None;
-        for attempt in 0..2 {
-            match self.bus.read(id, address, count) {
-                Ok(r) => return Ok((r.data, r.alert)),
-                Err(e) => {
-                    let e = self.transfer_error(id, e);
-                    if matches!(e, BusError::PortGone(_)) {
-                        return Err(e);
-                    }
-                    if attempt == 0 {
-                        self.stats.retries += 1;
-                    }
-                    last = Some(e);
+    /// Runs one transfer with servo `id`, retrying what a noisy bus explains: a timeout once,
+    /// a damaged reply (the servo is there) twice. A refusal or a failed port is final.
+    fn retrying<T>(
+        &mut self,
+        id: u8,
+        mut transfer: impl FnMut(&mut dynamixel2::Bus<Vec<u8>, Vec<u8>>) -> Result<T, TransferError>,
+    ) -> Result<T, BusError> {
+        let (mut silent, mut damaged) = (0, 0);
+        loop {
+            let e = match transfer(&mut self.bus) {
+                Ok(v) => return Ok(v),
+                Err(e) => self.transfer_error(id, e),
+            };
+            let again = match e {
+                BusError::Silent { .. } => {
+                    silent += 1;
+                    silent <= 1
                 }
+                BusError::Damaged { .. } => {
+                    damaged += 1;
+                    damaged <= 2
+                }
+                _ => false,
+            };
+            if !again {
+                return Err(e);
             }
+            self.stats.retries += 1;
         }
-        Err(last.unwrap_or(BusError::Silent {
-            id,
-            axis: self.axis_of(id),
-        }))
     }
 
-    /// Writes `data` at `address` of one servo (retried once), checking its status reply.
+    /// Reads `count` bytes at `address` from one servo (with retries). Returns the data and
+    /// the reply's alert bit.
+    fn read_one(&mut self, id: u8, address: u16, count: u16) -> Result<(Vec<u8>, bool), BusError> {
+        self.retrying(id, |bus| bus.read(id, address, count))
+            .map(|r| (r.data, r.alert))
+    }
+
+    /// Writes `data` at `address` of one servo (with retries), checking its status reply.
     pub fn write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<(), BusError> {
-        let mut last = None;
-        for attempt in 0..2 {
-            match self.bus.write(id, address, data) {
-                Ok(_) => return Ok(()),
-                Err(e) => {
-                    let e = self.transfer_error(id, e);
-                    let transient = matches!(e, BusError::Silent { .. } | BusError::Damaged { .. });
-                    if !transient || attempt == 1 {
-                        return Err(e);
-                    }
-                    self.stats.retries += 1;
-                    last = Some(e);
-                }
-            }
-        }
-        Err(last.unwrap_or(BusError::Silent {
-            id,
-            axis: self.axis_of(id),
-        }))
+        self.retrying(id, |bus| bus.write(id, address, data))
+            .map(|_| ())
     }
 
     /// Reads a 1-, 2- or 4-byte little-endian value (sign-extended for 4 bytes).
@@ -315,13 +311,8 @@ impl Servos {
     /// Pings each joint's servo and checks it is the configured model.
     pub fn check_models(&mut self) -> Result<[u8; 3], BusError> {
         let mut firmware = [0; 3];
-        for (i, j) in self.joints.iter().enumerate() {
-            let mut reply = self.bus.ping(j.id);
-            if reply.is_err() {
-                self.stats.retries += 1;
-                reply = self.bus.ping(j.id);
-            }
-            let p = reply.map_err(|e| self.transfer_error(j.id, e))?.data;
+        for (i, j) in self.joints.into_iter().enumerate() {
+            let p = self.retrying(j.id, |bus| bus.ping(j.id))?.data;
             if p.model != j.model.number() {
                 return Err(BusError::WrongModel {
                     id: j.id,

@@ -1,7 +1,12 @@
 //! `nod config init [-o robot.toml] [--force]`: writes the commented default configuration.
+//! `nod config check`: reads one back. `nod config apply`: writes it into the servos.
 
+use super::connect::connect;
 use anyhow::{Result, bail};
+use nod::bus::servos::{Servos, addr};
 use nod::robot::{DEFAULT_TOML, Robot};
+use nod_core::Axis;
+use nod_sim::server::Options;
 use std::path::PathBuf;
 
 /// `nod config …`
@@ -15,6 +20,20 @@ pub enum Command {
         /// Replace an existing file.
         #[arg(long)]
         force: bool,
+    },
+    /// Write robot.toml's settings into the servos (torque off first) and read them back:
+    /// position mode, Return Delay Time, position limits, velocity limit, Bus Watchdog.
+    Apply {
+        /// The file (default: robot.toml; missing = the built-in default, on the simulated
+        /// head).
+        #[arg(default_value = "robot.toml")]
+        path: PathBuf,
+        /// Serial port, overriding robot.toml's bus.port.
+        #[arg(long)]
+        port: Option<String>,
+        /// Apply to the simulated head.
+        #[arg(long)]
+        sim: bool,
     },
     /// Check a robot.toml and print what it configures.
     Check {
@@ -35,6 +54,13 @@ pub fn run(cmd: &Command) -> Result<()> {
             out.writer().write_all(DEFAULT_TOML.as_bytes())?;
             out.commit()?;
             eprintln!("nod: wrote {}", output.display());
+        }
+        Command::Apply { path, port, sim } => {
+            let robot = Robot::load(Some(path))?;
+            let mut c = connect(&robot, port.as_deref(), *sim, Options::default())?;
+            c.servos.check_models()?;
+            apply(&mut c.servos, &robot)?;
+            eprintln!("nod: configured and verified 3 servos on {}", c.path);
         }
         Command::Check { path } => {
             let r = Robot::load(Some(path))?;
@@ -61,6 +87,88 @@ pub fn run(cmd: &Command) -> Result<()> {
                     j.max_acceleration.0
                 );
             }
+        }
+    }
+    Ok(())
+}
+
+/// One control-table value to write: address, size in bytes, value, name.
+type Setting = (u16, u16, i64, &'static str);
+
+/// The control-table values robot.toml asks of each joint.
+pub fn settings(robot: &Robot) -> Result<[Vec<Setting>; 3]> {
+    let mut out: [Vec<Setting>; 3] = Default::default();
+    for (i, j) in robot.shaper.joints.iter().enumerate() {
+        let (a, b) = (j.to_ticks(j.min).0, j.to_ticks(j.max).0);
+        let (lo, hi) = (a.min(b), a.max(b));
+        if lo < 0 || hi > 4095 {
+            bail!(
+                "joints.{}: the limits {:.1}..{:.1}° are ticks {lo}..{hi}, outside the servo's 0..4095; adjust zero_offset_ticks",
+                Axis::ALL[i].name(),
+                j.min.0,
+                j.max.0
+            );
+        }
+        // The servo's own velocity limit: 10 % above the shaper's, as a backstop.
+        let velocity_units = (f64::from(j.max_velocity.0) * 1.1 / (0.229 * 6.0)).ceil() as i64;
+        out[i] = vec![
+            (addr::OPERATING_MODE, 1, 3, "Operating Mode (position)"),
+            (
+                addr::RETURN_DELAY_TIME,
+                1,
+                i64::from(robot.bus.return_delay_time_us / 2),
+                "Return Delay Time",
+            ),
+            (
+                addr::MIN_POSITION_LIMIT,
+                4,
+                i64::from(lo),
+                "Min Position Limit",
+            ),
+            (
+                addr::MAX_POSITION_LIMIT,
+                4,
+                i64::from(hi),
+                "Max Position Limit",
+            ),
+            (
+                addr::VELOCITY_LIMIT,
+                4,
+                velocity_units.min(1023),
+                "Velocity Limit",
+            ),
+            (
+                addr::BUS_WATCHDOG,
+                1,
+                i64::from(robot.bus.watchdog_ms / 20),
+                "Bus Watchdog",
+            ),
+        ];
+    }
+    Ok(out)
+}
+
+/// Torque off, write every setting, read each back; errors name the servo and the register.
+pub fn apply(servos: &mut Servos, robot: &Robot) -> Result<()> {
+    let all = settings(robot)?;
+    for (i, j) in robot.shaper.joints.iter().enumerate() {
+        servos.set_torque(&[j.id], false)?;
+        for &(address, size, value, name) in &all[i] {
+            let bytes = value.to_le_bytes();
+            servos.write(j.id, address, &bytes[..usize::from(size)])?;
+            let back = servos.read_value(j.id, address, size)?;
+            if back != value {
+                bail!(
+                    "servo {} ({}): {name} reads back {back} after writing {value}",
+                    j.id,
+                    Axis::ALL[i].name()
+                );
+            }
+            println!(
+                "{:<5} ID {:>3}  {name:<26} {value}",
+                Axis::ALL[i].name(),
+                j.id
+            );
         }
     }
     Ok(())

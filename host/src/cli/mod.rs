@@ -1,13 +1,16 @@
 //! Subcommands. Errors end here: printed with their causes, exit status 1.
 
 mod config;
+mod connect;
 mod eval;
 mod features;
+mod jog;
 mod limits;
 mod output;
 mod plot;
 mod predict;
 mod render;
+mod scan;
 mod sim;
 mod speak;
 mod train;
@@ -40,6 +43,10 @@ enum Command {
     Limits(limits::Args),
     /// Speech in, a moving head out: on the simulated head, or the robot when configured.
     Speak(speak::Args),
+    /// List the servos that answer (ID, model, firmware) at each common baud rate.
+    Scan(scan::Args),
+    /// Move one joint to an angle or by a step, and print where it is.
+    Jog(jog::Args),
     /// Serve the simulated head's Dynamixel bus on a pseudo-terminal (like a U2D2).
     Sim(sim::Args),
     /// Render a video of the simulated head from its telemetry, with the speech.
@@ -58,6 +65,8 @@ pub fn run() -> ExitCode {
         Command::Limits(args) => limits::run(&args),
         Command::Speak(args) => speak::run_cmd(&args),
         Command::Sim(args) => sim::run(&args),
+        Command::Scan(args) => scan::run(&args),
+        Command::Jog(args) => jog::run(&args),
         Command::Render(args) => render::run(&args),
     };
     match result {

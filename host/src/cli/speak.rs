@@ -117,6 +117,7 @@ pub fn run_cmd(args: &Args) -> Result<()> {
         at_end: robot.bus.at_end,
         on_fault: robot.bus.on_fault,
         health_every: (robot.shaper.control_rate_hz / 10.0).round().max(1.0) as u32,
+        watchdog_ms: robot.bus.watchdog_ms,
     };
     let period_s = 1.0 / f64::from(robot.shaper.control_rate_hz);
     let stop = Arc::new(AtomicBool::new(false));
