@@ -6,10 +6,10 @@ SAMPLE := assets/speech/arctic_a0007.wav
 
 .PHONY: run test setup lint unit reference-check bench
 
-## The main job: features of the bundled speech sample (becomes `nod speak` on the simulated head).
+## The main job: the bundled speech moves the simulated head (features → network → shaper →
+## Dynamixel bus on a pty → MuJoCo), in real time, and a video of it with the speech.
 run: setup
-	$(CARGO) run --release --quiet -- features $(SAMPLE) -o target/sample_features.csv
-	@echo "wrote target/sample_features.csv"
+	$(CARGO) run --release --quiet -- speak $(SAMPLE) --render target/nod-speak.mp4
 
 ## Every test: formatting, lints, no_std build, unit, property and integration tests.
 test: setup lint unit

@@ -95,7 +95,8 @@ pub struct Plan<'a> {
     pub at_end: Torque,
     /// Torque handling of the healthy joints after a fault.
     pub on_fault: Torque,
-    /// Read current, temperature and hardware errors every this many cycles.
+    /// Read current and temperature every this many cycles (in turns; hardware errors show in
+    /// every reply's alert bit).
     pub health_every: u32,
     /// Bus Watchdog to arm, ms (0 = off). Cleared first: a watchdog that fired after the last
     /// run would otherwise make the servos ignore every goal.
@@ -119,12 +120,19 @@ pub struct Summary {
     pub interrupted: bool,
     /// Intervals between successive Sync Writes, seconds.
     pub periods_s: Vec<f64>,
+    /// Bus time of each full cycle (Sync Write of goals, Sync Read of present positions and
+    /// any health reads), seconds.
+    pub cycles_s: Vec<f64>,
     /// Present position at the end, degrees (the last one read).
     pub final_present_deg: [f64; 3],
     /// Every setpoint sent, degrees (pitch, yaw, roll), one per cycle.
     pub setpoints_deg: Vec<[f64; 3]>,
     /// Present position before motion started, degrees.
     pub start_present_deg: [f64; 3],
+    /// Highest Present Temperature seen per joint, °C.
+    pub peak_temperature_c: [u8; 3],
+    /// Largest |Present Current| (Present Load on the XL430) seen per joint, raw units.
+    pub peak_current_raw: [u16; 3],
 }
 
 impl Summary {
@@ -221,6 +229,7 @@ pub fn run(
     let budget = end + 2.0 * f64::from(plan.shaper.ease_s) + 2.0;
     summary.periods_s.reserve(((budget / dt) as usize) + 16);
     summary.setpoints_deg.reserve(((budget / dt) as usize) + 16);
+    summary.cycles_s.reserve(((budget / dt) as usize) + 16);
     let mut active = [true; 3];
     let mut fault: Option<(BusError, Option<usize>)> = None;
     let mut stopping = false;
@@ -272,8 +281,21 @@ pub fn run(
         }
         let checked = servos.present().and_then(|(p, alerts)| {
             last_present = to_degrees(servos, p).map(|d| f64::from(d.0));
-            let polled = plan.health_every > 0 && k.is_multiple_of(u64::from(plan.health_every));
-            let alerts = if polled { [true; 3] } else { alerts };
+            // The slow-rate reads take turns, so no cycle carries more than one of them.
+            let every = u64::from(plan.health_every.max(2));
+            if k % every == 0 {
+                let t = servos.temperatures()?;
+                for i in 0..3 {
+                    summary.peak_temperature_c[i] = summary.peak_temperature_c[i].max(t[i]);
+                }
+            } else if k % every == every / 2 {
+                let c = servos.currents()?;
+                for i in 0..3 {
+                    summary.peak_current_raw[i] =
+                        summary.peak_current_raw[i].max(c[i].unsigned_abs());
+                }
+            }
+            // Every reply carries the alert bit; the register says which error it is.
             match servos.hardware_error(alerts)? {
                 Some((i, status)) => Err(BusError::Hardware {
                     id: ids[i],
@@ -283,6 +305,7 @@ pub fn run(
                 None => Ok(()),
             }
         });
+        summary.cycles_s.push(now.elapsed().as_secs_f64());
         match checked {
             Ok(()) => {}
             Err(e @ BusError::PortGone(_)) => return Err(fail(e, summary, None, servos)),

@@ -334,43 +334,47 @@ impl Servos {
         Ok(())
     }
 
-    /// A Sync Read of one 4-byte value from every joint, every ID checked; a failed reply is
-    /// read again on its own. The first error is returned with the IDs it concerns.
-    fn sync_read_u32(&mut self, address: u16) -> Result<([i32; 3], [bool; 3]), BusError> {
+    /// A Sync Read of `N` bytes at `address` from every joint, every ID checked; a failed
+    /// reply is read again on its own (with retries). Fixed-size buffers: no allocation.
+    fn sync_read_block<const N: usize>(
+        &mut self,
+        address: u16,
+    ) -> Result<([[u8; N]; 3], [bool; 3]), BusError> {
         let ids = self.ids();
-        let mut got: [Option<(i32, bool)>; 3] = [None; 3];
-        let mut failed = Vec::new();
-        let sent = self.bus.sync_read_u32_cb(&ids, address, |r| match r {
+        let mut got = [None::<([u8; N], bool)>; 3];
+        let mut port_error = None;
+        let sent = self.bus.sync_read_cb(&ids, address, N as u16, |r| match r {
             Ok(r) => {
-                if let Some(i) = ids.iter().position(|&id| id == r.motor_id) {
-                    got[i] = Some((r.data as i32, r.alert));
+                let i = ids.iter().position(|&id| id == r.motor_id);
+                if let (Some(i), Ok(d)) = (i, <[u8; N]>::try_from(r.data)) {
+                    got[i] = Some((d, r.alert));
                 }
             }
-            Err(ReadError::Io(e)) if port_failure(&e) => failed.push(Some(e)),
-            Err(_) => failed.push(None),
+            Err(ReadError::Io(e)) if port_failure(&e) => port_error = Some(e),
+            Err(_) => {}
         });
         if let Err(e) = sent {
             return Err(write_error(e, ids[0], self.axis_of(ids[0])));
         }
-        if let Some(Some(e)) = failed.into_iter().find(Option::is_some) {
+        if let Some(e) = port_error {
             return Err(BusError::PortGone(e));
         }
-        let mut out = ([0; 3], [false; 3]);
-        for (i, g) in got.iter().enumerate() {
-            let (v, alert) = match g {
-                Some(x) => *x,
+        let mut out = ([[0; N]; 3], [false; 3]);
+        for (i, g) in got.into_iter().enumerate() {
+            let (d, alert) = match g {
+                Some(x) => x,
                 None => {
                     self.stats.retries += 1;
-                    let (d, alert) = self.read_one(ids[i], address, 4)?;
-                    let b: [u8; 4] = d.as_slice().try_into().map_err(|_| BusError::Protocol {
+                    let (d, alert) = self.read_one(ids[i], address, N as u16)?;
+                    let d = <[u8; N]>::try_from(d.as_slice()).map_err(|_| BusError::Damaged {
                         id: ids[i],
                         axis: self.axis_of(ids[i]),
-                        detail: format!("expected 4 bytes, got {}", d.len()),
+                        detail: format!("expected {N} bytes, got {}", d.len()),
                     })?;
-                    (i32::from_le_bytes(b), alert)
+                    (d, alert)
                 }
             };
-            out.0[i] = v;
+            out.0[i] = d;
             out.1[i] = alert;
         }
         Ok(out)
@@ -378,8 +382,24 @@ impl Servos {
 
     /// Present positions (pitch, yaw, roll), and each reply's alert bit.
     pub fn present(&mut self) -> Result<([Ticks; 3], [bool; 3]), BusError> {
-        let (v, alert) = self.sync_read_u32(addr::PRESENT_POSITION)?;
-        Ok((v.map(Ticks), alert))
+        let (d, alert) = self.sync_read_block::<4>(addr::PRESENT_POSITION)?;
+        Ok((d.map(|b| Ticks(i32::from_le_bytes(b))), alert))
+    }
+
+    /// Present Current (Present Load on the XL430) of every joint, raw.
+    ///
+    /// The slow-rate values are read one register at a time: a block spanning Present
+    /// Velocity would often hold `FF FF FD` (−1 then a position ending in 0xFD), which needs
+    /// byte stuffing, and dynamixel2 0.9.1 does not unstuff `FF FF FF FD FD` correctly.
+    pub fn currents(&mut self) -> Result<[i16; 3], BusError> {
+        let (d, _) = self.sync_read_block::<2>(addr::PRESENT_CURRENT)?;
+        Ok(d.map(i16::from_le_bytes))
+    }
+
+    /// Present Temperature of every joint, °C.
+    pub fn temperatures(&mut self) -> Result<[u8; 3], BusError> {
+        let (d, _) = self.sync_read_block::<1>(addr::PRESENT_TEMPERATURE)?;
+        Ok(d.map(|b| b[0]))
     }
 
     /// One Sync Write of goal positions to the joints marked `active`.
@@ -405,17 +425,6 @@ impl Servos {
             .map_err(|e| write_error(e, 0xFE, "all joints"))?;
         self.stats.setpoints += 1;
         Ok(())
-    }
-
-    /// Current, temperature and hardware error status of every joint (the slow-rate read).
-    pub fn health(&mut self) -> Result<[Health; 3], BusError> {
-        let mut h = [Health::default(); 3];
-        for (i, id) in self.ids().into_iter().enumerate() {
-            h[i].hardware_error = self.read_value(id, addr::HARDWARE_ERROR_STATUS, 1)? as u8;
-            h[i].temperature_c = self.read_value(id, addr::PRESENT_TEMPERATURE, 1)? as u8;
-            h[i].current_raw = self.read_value(id, addr::PRESENT_CURRENT, 2)? as i16;
-        }
-        Ok(h)
     }
 
     /// The first joint whose servo reports a hardware error.

@@ -94,7 +94,15 @@ fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
         },
         if s.interrupted { " (interrupted)" } else { "" }
     );
-    eprintln!("nod speak: peak angles {peaks}; time at limits {limits}");
+    let temps = s
+        .peak_temperature_c
+        .iter()
+        .map(|t| format!("{t}"))
+        .collect::<Vec<_>>()
+        .join("/");
+    eprintln!(
+        "nod speak: peak angles {peaks}; time at limits {limits}; peak temperatures {temps} °C"
+    );
 }
 
 /// Runs the command.
