@@ -283,16 +283,15 @@ pub fn run(
             last_present = to_degrees(servos, p).map(|d| f64::from(d.0));
             // The slow-rate reads take turns, so no cycle carries more than one of them.
             let every = u64::from(plan.health_every.max(2));
-            if k % every == 0 {
+            if k.is_multiple_of(every) {
                 let t = servos.temperatures()?;
-                for i in 0..3 {
-                    summary.peak_temperature_c[i] = summary.peak_temperature_c[i].max(t[i]);
+                for (peak, t) in summary.peak_temperature_c.iter_mut().zip(t) {
+                    *peak = (*peak).max(t);
                 }
             } else if k % every == every / 2 {
                 let c = servos.currents()?;
-                for i in 0..3 {
-                    summary.peak_current_raw[i] =
-                        summary.peak_current_raw[i].max(c[i].unsigned_abs());
+                for (peak, c) in summary.peak_current_raw.iter_mut().zip(c) {
+                    *peak = (*peak).max(c.unsigned_abs());
                 }
             }
             // Every reply carries the alert bit; the register says which error it is.
