@@ -526,3 +526,37 @@ fn a_real_port_that_does_not_exist_is_a_clear_error() {
         "{err}"
     );
 }
+
+/// Ctrl-C on the real binary: the head eases to neutral, the summary says so, exit status 0.
+#[test]
+fn ctrl_c_on_nod_speak_eases_out_and_exits_cleanly() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_nod"))
+        .current_dir(dir.path())
+        .args(["speak", "--telemetry", "t.csv"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("nod speak starts");
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+    let out = child.wait_with_output().expect("exits");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("(interrupted)"), "{err}");
+    let csv = std::fs::read_to_string(dir.path().join("t.csv")).expect("telemetry");
+    let last: Vec<f64> = csv
+        .lines()
+        .last()
+        .expect("rows")
+        .split(',')
+        .map(|x| x.parse().expect("number"))
+        .collect();
+    assert!(
+        last[1..4].iter().all(|a| a.abs() < 0.1),
+        "eased to neutral: {last:?}"
+    );
+}
