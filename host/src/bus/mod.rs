@@ -5,3 +5,4 @@
 pub mod control;
 pub mod port;
 pub mod servos;
+mod transfer;

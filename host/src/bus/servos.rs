@@ -1,10 +1,11 @@
 //! The Dynamixel backend: the three joints' servos over `dynamixel2`, on a real serial port or
-//! the simulated head's pty (the same code path). Every multi-servo read uses the `_cb` forms
-//! and checks each ID (dynamixel2 0.9.1 hides errors otherwise); a reply that fails is read
-//! again on its own once, so one timeout is retried before a servo counts as lost.
+//! the simulated head's pty (the same code path). Replies are matched to servos by ID
+//! ([`super::transfer`]), every ID of a Sync Read is checked, and a reply that fails is read
+//! again on its own, so one timeout is retried before a servo counts as lost.
 
+use super::transfer::write_error;
 use dynamixel2::instructions::SyncWriteData;
-use dynamixel2::{ReadError, TransferError};
+use dynamixel2::instructions::instruction_id::{PING, READ, WRITE};
 use nod_core::Axis;
 use nod_core::joint::Joint;
 use nod_core::servo::Model;
@@ -146,14 +147,16 @@ pub struct Health {
 pub struct BusStats {
     /// Replies that failed once and were retried.
     pub retries: u64,
+    /// Status packets that arrived for no pending request (late replies), skipped.
+    pub stale: u64,
     /// Goal-position Sync Writes sent.
     pub setpoints: u64,
 }
 
 /// The three joints' servos on one bus.
 pub struct Servos {
-    bus: dynamixel2::Bus<Vec<u8>, Vec<u8>>,
-    joints: [Joint; 3],
+    pub(super) bus: dynamixel2::Bus<Vec<u8>, Vec<u8>>,
+    pub(super) joints: [Joint; 3],
     /// Counters.
     pub stats: BusStats,
 }
@@ -163,30 +166,6 @@ impl std::fmt::Debug for Servos {
         f.debug_struct("Servos")
             .field("stats", &self.stats)
             .finish()
-    }
-}
-
-/// Whether an error is the port itself failing (as opposed to one servo's reply).
-fn port_failure(e: &std::io::Error) -> bool {
-    !matches!(
-        e.kind(),
-        std::io::ErrorKind::TimedOut
-            | std::io::ErrorKind::WouldBlock
-            | std::io::ErrorKind::Interrupted
-    )
-}
-
-/// A failed write: the port's fault, except a packet too large for the buffer.
-fn write_error(e: dynamixel2::WriteError, id: u8, axis: &'static str) -> BusError {
-    match e {
-        dynamixel2::WriteError::Write(e) | dynamixel2::WriteError::DiscardBuffer(e) => {
-            BusError::PortGone(e)
-        }
-        other => BusError::Protocol {
-            id,
-            axis,
-            detail: other.to_string(),
-        },
     }
 }
 
@@ -209,119 +188,59 @@ impl Servos {
         &self.joints
     }
 
-    fn ids(&self) -> [u8; 3] {
+    pub(super) fn ids(&self) -> [u8; 3] {
         self.joints.map(|j| j.id)
     }
 
-    fn axis_of(&self, id: u8) -> &'static str {
+    pub(super) fn axis_of(&self, id: u8) -> &'static str {
         self.joints
             .iter()
             .position(|j| j.id == id)
             .map_or("unknown joint", |i| Axis::ALL[i].name())
     }
 
-    /// Classifies a failed transfer with servo `id`.
-    fn transfer_error(&self, id: u8, e: TransferError) -> BusError {
-        let axis = self.axis_of(id);
-        match e {
-            TransferError::WriteError(w) => write_error(w, id, axis),
-            TransferError::ReadError(r) => self.read_error(id, r),
-        }
-    }
-
-    fn read_error(&self, id: u8, e: ReadError) -> BusError {
-        let axis = self.axis_of(id);
-        match e {
-            ReadError::Io(e) if port_failure(&e) => BusError::PortGone(e),
-            ReadError::Io(_) => BusError::Silent { id, axis },
-            ReadError::MotorError(m) => BusError::Protocol {
-                id,
-                axis,
-                detail: format!("status error {}", m.error_number()),
-            },
-            other => BusError::Damaged {
-                id,
-                axis,
-                detail: other.to_string(),
-            },
-        }
-    }
-
-    /// Runs one transfer with servo `id`, retrying what a noisy bus explains: a timeout once,
-    /// a damaged reply (the servo is there) twice. A refusal or a failed port is final.
-    fn retrying<T>(
-        &mut self,
-        id: u8,
-        mut transfer: impl FnMut(&mut dynamixel2::Bus<Vec<u8>, Vec<u8>>) -> Result<T, TransferError>,
-    ) -> Result<T, BusError> {
-        let (mut silent, mut damaged) = (0, 0);
-        loop {
-            let e = match transfer(&mut self.bus) {
-                Ok(v) => return Ok(v),
-                Err(e) => self.transfer_error(id, e),
-            };
-            let again = match e {
-                BusError::Silent { .. } => {
-                    silent += 1;
-                    silent <= 1
-                }
-                BusError::Damaged { .. } => {
-                    damaged += 1;
-                    damaged <= 2
-                }
-                _ => false,
-            };
-            if !again {
-                return Err(e);
-            }
-            self.stats.retries += 1;
-        }
-    }
-
-    /// Reads `count` bytes at `address` from one servo (with retries). Returns the data and
-    /// the reply's alert bit.
-    fn read_one(&mut self, id: u8, address: u16, count: u16) -> Result<(Vec<u8>, bool), BusError> {
-        self.retrying(id, |bus| bus.read(id, address, count))
-            .map(|r| (r.data, r.alert))
-    }
-
-    /// Writes `data` at `address` of one servo (with retries), checking its status reply.
-    pub fn write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<(), BusError> {
-        self.retrying(id, |bus| bus.write(id, address, data))
-            .map(|_| ())
-    }
-
-    /// Reads a 1-, 2- or 4-byte little-endian value (sign-extended for 4 bytes).
+    /// Reads a 1-, 2- or 4-byte little-endian value (signed for 2 and 4 bytes).
     pub fn read_value(&mut self, id: u8, address: u16, size: u16) -> Result<i64, BusError> {
-        let (d, _) = self.read_one(id, address, size)?;
-        Ok(match *d.as_slice() {
-            [a] => i64::from(a),
-            [a, b] => i64::from(i16::from_le_bytes([a, b])),
-            [a, b, c, e] => i64::from(i32::from_le_bytes([a, b, c, e])),
+        let a = address.to_le_bytes();
+        let p = [a[0], a[1], size as u8, 0];
+        Ok(match size {
+            1 => i64::from(self.transfer::<1>(id, READ, &p)?.0[0]),
+            2 => i64::from(i16::from_le_bytes(self.transfer::<2>(id, READ, &p)?.0)),
+            4 => i64::from(i32::from_le_bytes(self.transfer::<4>(id, READ, &p)?.0)),
             _ => {
                 return Err(BusError::Protocol {
                     id,
                     axis: self.axis_of(id),
-                    detail: format!("expected {size} bytes, got {}", d.len()),
+                    detail: format!("cannot read a {size}-byte value"),
                 });
             }
         })
+    }
+
+    /// Writes `data` (at most 8 bytes) at `address` of one servo, checking its status reply.
+    pub fn write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<(), BusError> {
+        let mut p = [0u8; 10];
+        let n = 2 + data.len().min(8);
+        p[..2].copy_from_slice(&address.to_le_bytes());
+        p[2..n].copy_from_slice(&data[..n - 2]);
+        self.transfer::<0>(id, WRITE, &p[..n]).map(|_| ())
     }
 
     /// Pings each joint's servo and checks it is the configured model.
     pub fn check_models(&mut self) -> Result<[u8; 3], BusError> {
         let mut firmware = [0; 3];
         for (i, j) in self.joints.into_iter().enumerate() {
-            let p = self.retrying(j.id, |bus| bus.ping(j.id))?.data;
-            if p.model != j.model.number() {
+            let (p, _) = self.transfer::<3>(j.id, PING, &[])?;
+            let model = u16::from_le_bytes([p[0], p[1]]);
+            if model != j.model.number() {
                 return Err(BusError::WrongModel {
                     id: j.id,
                     axis: Axis::ALL[i].name(),
-                    found: p.model,
+                    found: model,
                     expected: j.model.name(),
                 });
             }
-            firmware[i] = p.firmware;
+            firmware[i] = p[2];
         }
         Ok(firmware)
     }
@@ -332,52 +251,6 @@ impl Servos {
             self.write(id, addr::TORQUE_ENABLE, &[u8::from(on)])?;
         }
         Ok(())
-    }
-
-    /// A Sync Read of `N` bytes at `address` from every joint, every ID checked; a failed
-    /// reply is read again on its own (with retries). Fixed-size buffers: no allocation.
-    fn sync_read_block<const N: usize>(
-        &mut self,
-        address: u16,
-    ) -> Result<([[u8; N]; 3], [bool; 3]), BusError> {
-        let ids = self.ids();
-        let mut got = [None::<([u8; N], bool)>; 3];
-        let mut port_error = None;
-        let sent = self.bus.sync_read_cb(&ids, address, N as u16, |r| match r {
-            Ok(r) => {
-                let i = ids.iter().position(|&id| id == r.motor_id);
-                if let (Some(i), Ok(d)) = (i, <[u8; N]>::try_from(r.data)) {
-                    got[i] = Some((d, r.alert));
-                }
-            }
-            Err(ReadError::Io(e)) if port_failure(&e) => port_error = Some(e),
-            Err(_) => {}
-        });
-        if let Err(e) = sent {
-            return Err(write_error(e, ids[0], self.axis_of(ids[0])));
-        }
-        if let Some(e) = port_error {
-            return Err(BusError::PortGone(e));
-        }
-        let mut out = ([[0; N]; 3], [false; 3]);
-        for (i, g) in got.into_iter().enumerate() {
-            let (d, alert) = match g {
-                Some(x) => x,
-                None => {
-                    self.stats.retries += 1;
-                    let (d, alert) = self.read_one(ids[i], address, N as u16)?;
-                    let d = <[u8; N]>::try_from(d.as_slice()).map_err(|_| BusError::Damaged {
-                        id: ids[i],
-                        axis: self.axis_of(ids[i]),
-                        detail: format!("expected {N} bytes, got {}", d.len()),
-                    })?;
-                    (d, alert)
-                }
-            };
-            out.0[i] = d;
-            out.1[i] = alert;
-        }
-        Ok(out)
     }
 
     /// Present positions (pitch, yaw, roll), and each reply's alert bit.

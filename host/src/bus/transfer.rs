@@ -1,0 +1,159 @@
+//! Instruction/reply transfers on top of dynamixel2's framing, robust to a noisy bus: replies
+//! are matched to the servo they come from (a late reply from an earlier request is skipped,
+//! not mistaken for the current one, as dynamixel2's helpers do), damaged packets are skipped,
+//! and the retry policy is one retry after a timeout, two after damaged replies.
+
+use super::servos::{BusError, Servos};
+use dynamixel2::ReadError;
+use dynamixel2::instructions::instruction_id::{READ, SYNC_READ};
+use dynamixel2::instructions::packet_id::BROADCAST;
+use std::time::{Duration, Instant};
+
+/// Whether an I/O error is the port itself failing (as opposed to a quiet bus).
+fn port_failure(e: &std::io::Error) -> bool {
+    !matches!(
+        e.kind(),
+        std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::Interrupted
+    )
+}
+
+/// A failed write: the port's fault, except a packet too large for the buffer.
+pub(super) fn write_error(e: dynamixel2::WriteError, id: u8, axis: &'static str) -> BusError {
+    match e {
+        dynamixel2::WriteError::Write(e) | dynamixel2::WriteError::DiscardBuffer(e) => {
+            BusError::PortGone(e)
+        }
+        other => BusError::Protocol {
+            id,
+            axis,
+            detail: other.to_string(),
+        },
+    }
+}
+
+/// How waiting for replies ended, for the ones that did not come.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Shortfall {
+    /// Nothing wrong arrived: the servo was silent.
+    Silent,
+    /// Damaged packets arrived meanwhile.
+    Damaged,
+}
+
+impl Servos {
+    /// Sends one instruction packet.
+    fn send(&mut self, id: u8, instruction: u8, params: &[u8]) -> Result<(), BusError> {
+        let axis = self.axis_of(id);
+        self.bus
+            .write_instruction(id, instruction, params.len(), |b| b.copy_from_slice(params))
+            .map_err(|e| write_error(e, id, axis))
+    }
+
+    /// How long to wait for `n` replies of `len` parameters: their transfer time at the baud
+    /// rate plus the 34 ms ROBOTIS's SDK and dynamixel2 allow.
+    fn reply_window(&self, n: usize, len: usize) -> Duration {
+        let bits = (n * (11 + len) * 10) as f64;
+        Duration::from_secs_f64(bits / f64::from(self.bus.baud_rate()) + 0.034)
+    }
+
+    /// Collects `N`-byte replies from `ids` into `out` until all came or the window closed.
+    /// Packets from other IDs (late replies) and damaged packets are skipped.
+    fn collect<const N: usize>(
+        &mut self,
+        ids: &[u8],
+        out: &mut [Option<([u8; N], bool)>],
+    ) -> Result<Option<Shortfall>, BusError> {
+        let deadline = Instant::now() + self.reply_window(ids.len(), N);
+        let mut damaged = false;
+        while out.iter().any(Option::is_none) {
+            match self.bus.read_status_response_deadline(deadline) {
+                Ok(p) => {
+                    let k = ids.iter().position(|&id| id == p.packet_id());
+                    match (k, <[u8; N]>::try_from(p.parameters())) {
+                        (Some(k), Ok(d)) if out[k].is_none() => out[k] = Some((d, p.alert())),
+                        _ => self.stats.stale += 1,
+                    }
+                }
+                Err(ReadError::Io(e)) if port_failure(&e) => return Err(BusError::PortGone(e)),
+                Err(ReadError::Io(_)) => break,
+                Err(ReadError::MotorError(m)) => {
+                    // A refusal, from the first servo still owed a reply (the packet's ID is
+                    // not exposed with the error).
+                    let id = ids[out.iter().position(Option::is_none).unwrap_or(0)];
+                    return Err(BusError::Protocol {
+                        id,
+                        axis: self.axis_of(id),
+                        detail: format!("status error {}", m.error_number()),
+                    });
+                }
+                Err(_) => damaged = true,
+            }
+        }
+        Ok(match (out.iter().any(Option::is_none), damaged) {
+            (false, _) => None,
+            (true, false) => Some(Shortfall::Silent),
+            (true, true) => Some(Shortfall::Damaged),
+        })
+    }
+
+    /// One instruction to servo `id` and its `N`-byte reply, with the retry policy: a timeout
+    /// once, damaged replies twice. Returns the data and the reply's alert bit.
+    pub(super) fn transfer<const N: usize>(
+        &mut self,
+        id: u8,
+        instruction: u8,
+        params: &[u8],
+    ) -> Result<([u8; N], bool), BusError> {
+        let (mut silent, mut damaged) = (0, 0);
+        loop {
+            self.send(id, instruction, params)?;
+            let mut got = [None];
+            let axis = self.axis_of(id);
+            let (again, error) = match self.collect::<N>(&[id], &mut got)? {
+                None => return got[0].ok_or(BusError::Silent { id, axis }),
+                Some(Shortfall::Silent) => {
+                    silent += 1;
+                    (silent <= 1, BusError::Silent { id, axis })
+                }
+                Some(Shortfall::Damaged) => {
+                    damaged += 1;
+                    let detail = "bad checksum or framing".to_string();
+                    (damaged <= 2, BusError::Damaged { id, axis, detail })
+                }
+            };
+            if !again {
+                return Err(error);
+            }
+            self.stats.retries += 1;
+        }
+    }
+
+    /// A Sync Read of `N` bytes at `address` from every joint; a reply that did not come is
+    /// then read on its own (with retries). Fixed-size buffers: no allocation.
+    pub(super) fn sync_read_block<const N: usize>(
+        &mut self,
+        address: u16,
+    ) -> Result<([[u8; N]; 3], [bool; 3]), BusError> {
+        let ids = self.ids();
+        let a = address.to_le_bytes();
+        let params = [a[0], a[1], N as u8, 0, ids[0], ids[1], ids[2]];
+        self.send(BROADCAST, SYNC_READ, &params)?;
+        let mut got = [None::<([u8; N], bool)>; 3];
+        self.collect::<N>(&ids, &mut got)?;
+        let mut out = ([[0; N]; 3], [false; 3]);
+        for (i, g) in got.into_iter().enumerate() {
+            let (d, alert) = match g {
+                Some(x) => x,
+                None => {
+                    self.stats.retries += 1;
+                    self.transfer::<N>(ids[i], READ, &[a[0], a[1], N as u8, 0])?
+                }
+            };
+            out.0[i] = d;
+            out.1[i] = alert;
+        }
+        Ok(out)
+    }
+}
