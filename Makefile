@@ -7,9 +7,10 @@ SAMPLE := assets/speech/arctic_a0007.wav
 .PHONY: run test setup lint unit reference-check bench
 
 ## The main job: the bundled speech moves the simulated head (features → network → shaper →
-## Dynamixel bus on a pty → MuJoCo), in real time, and a video of it with the speech.
+## Dynamixel bus on a pty → MuJoCo), in real time, and a video of it with the speech. The build
+## machines have no sound card, hence --no-audio; drop it to hear the speech while it moves.
 run: setup
-	$(CARGO) run --release --quiet -- speak $(SAMPLE) --render target/nod-speak.mp4
+	$(CARGO) run --release --quiet -- speak $(SAMPLE) --no-audio --render target/nod-speak.mp4
 
 ## Every test: formatting, lints, no_std build, unit, property and integration tests.
 test: setup lint unit

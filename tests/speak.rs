@@ -49,6 +49,7 @@ fn plan<'a>(robot: &Robot, trajectory: &'a Trajectory, on_fault: Torque) -> Plan
         at_end: robot.bus.at_end,
         on_fault,
         health_every: 10,
+        lead_s: 0.0,
         watchdog_ms: robot.bus.watchdog_ms,
     }
 }

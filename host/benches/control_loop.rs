@@ -68,6 +68,7 @@ fn drive(robot: &Robot, wire_timing: bool) -> Summary {
         at_end: Torque::Hold,
         on_fault: Torque::Hold,
         health_every: 10,
+        lead_s: 0.0,
         watchdog_ms: robot.bus.watchdog_ms,
     };
     let stop = AtomicBool::new(false);

@@ -98,6 +98,9 @@ pub struct Plan<'a> {
     /// Read current and temperature every this many cycles (in turns; hardware errors show in
     /// every reply's alert bit).
     pub health_every: u32,
+    /// How far ahead of the clock the trajectory is sampled, seconds: with audio, the head's
+    /// shaping and servo lag, so it moves with the sound rather than after it.
+    pub lead_s: f64,
     /// Bus Watchdog to arm, ms (0 = off). Cleared first: a watchdog that fired after the last
     /// run would otherwise make the servos ignore every goal.
     pub watchdog_ms: u32,
@@ -247,7 +250,7 @@ pub fn run(
             summary.interrupted = wants_stop;
             shaper.stop(t as f32);
         }
-        let (target, speech) = plan.trajectory.at(t);
+        let (target, speech) = plan.trajectory.at(t + plan.lead_s);
         let o = shaper.step(t as f32, target.map(Degrees), speech);
         let goals: [Ticks; 3] = std::array::from_fn(|i| servos.joints()[i].to_ticks(o.setpoint[i]));
         let now = Instant::now();

@@ -6,6 +6,8 @@ use super::limits::read_trajectory;
 use super::render::render;
 use super::sim::world_for;
 use anyhow::{Context, Result, bail};
+use nod::audio::WavReader;
+use nod::audio::playback::{Playback, PlaybackClock};
 use nod::bus::control::{Clock, Plan, RunError, StepClock, Summary, WallClock, run};
 use nod::bus::port;
 use nod::bus::servos::Servos;
@@ -48,6 +50,21 @@ pub struct Args {
     /// Faults to inject into the simulated head (as `nod sim --fault`).
     #[arg(long, value_name = "SPEC")]
     fault: Vec<String>,
+    /// Do not play the speech: move the head on the wall clock.
+    #[arg(long)]
+    no_audio: bool,
+    /// Audio output device (its name or id; default: the system's default output).
+    #[arg(long, value_name = "NAME")]
+    audio_device: Option<String>,
+    /// Move the head this many milliseconds ahead of the sound, to make up for shaping and the
+    /// servos' response (with audio only).
+    #[arg(
+        long,
+        value_name = "MS",
+        default_value_t = 60.0,
+        allow_hyphen_values = true
+    )]
+    lead_ms: f64,
 }
 
 /// Telemetry collected in memory from the in-process simulator.
@@ -119,12 +136,16 @@ pub fn run_cmd(args: &Args) -> Result<()> {
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/speech/arctic_a0007.wav")
     });
     let trajectory = read_trajectory(&input, args.model.as_deref())?;
-    let plan = Plan {
+    if !(-1000.0..=1000.0).contains(&args.lead_ms) {
+        bail!("--lead-ms must be within ±1000 ms, not {}", args.lead_ms);
+    }
+    let mut plan = Plan {
         trajectory: &trajectory,
         shaper: robot.shaper,
         at_end: robot.bus.at_end,
         on_fault: robot.bus.on_fault,
         health_every: (robot.shaper.control_rate_hz / 10.0).round().max(1.0) as u32,
+        lead_s: 0.0,
         watchdog_ms: robot.bus.watchdog_ms,
     };
     let period_s = 1.0 / f64::from(robot.shaper.control_rate_hz);
@@ -133,11 +154,31 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .context("installing the Ctrl-C handler")?;
 
+    let audio = if args.no_audio || args.lockstep {
+        None
+    } else {
+        let mut reader = WavReader::open(&input)?;
+        let rate = reader.info().sample_rate_hz;
+        let mut mono = Vec::new();
+        while reader.read_mono(1 << 16, &mut mono)? > 0 {}
+        let p = Playback::start(&mono, rate, args.audio_device.as_deref())?;
+        eprintln!("nod speak: playing {} on `{}`", input.display(), p.device());
+        plan.lead_s = args.lead_ms / 1000.0;
+        Some(p)
+    };
+    let clock = || -> Box<dyn Clock + '_> {
+        match &audio {
+            Some(p) => Box::new(PlaybackClock::new(p)),
+            None if args.lockstep => Box::new(StepClock::default()),
+            None => Box::new(WallClock::start()),
+        }
+    };
+
     if !use_sim {
         let path = port::resolve(args.port.as_deref().unwrap_or(&robot.bus.port))?;
         let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
         servos.check_models()?;
-        let result = run(&mut servos, &plan, &mut WallClock::start(), &stop);
+        let result = run(&mut servos, &plan, &mut clock(), &stop);
         return finish(result, Some(period_s), &path);
     }
 
@@ -159,14 +200,9 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     let sim = Server::start(world_for(&robot)?, options)?;
     let path = sim.path().display().to_string();
     let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
-    let result = servos.check_models().map(|_| {
-        let mut clock: Box<dyn Clock> = if args.lockstep {
-            Box::new(StepClock::default())
-        } else {
-            Box::new(WallClock::start())
-        };
-        run(&mut servos, &plan, &mut clock, &stop)
-    });
+    let result = servos
+        .check_models()
+        .map(|_| run(&mut servos, &plan, &mut clock(), &stop));
     drop(servos);
     sim.stop()?;
     let telemetry = sink

@@ -1,0 +1,348 @@
+//! Playing speech aloud with cpal, and the playback clock the head follows.
+//!
+//! The whole clip is converted to the device's rate, channels and sample format before the
+//! stream starts; the callback only copies the next samples and publishes when its first frame
+//! will be heard (cpal's `OutputCallbackInfo` timestamps: playback − callback is the output
+//! delay). It allocates nothing, takes no lock and logs nothing: the mapping is published
+//! through a seqlock of atomics.
+
+use super::Resampler;
+use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// Why audio could not be played.
+#[derive(Debug, thiserror::Error)]
+pub enum PlaybackError {
+    /// No output device at all.
+    #[error("no audio output device found (use --no-audio to move the head without sound)")]
+    NoDevice,
+    /// No output device of that name.
+    #[error("no audio output device named `{name}`; devices: {available}")]
+    UnknownDevice {
+        /// The name asked for.
+        name: String,
+        /// What there is.
+        available: String,
+    },
+    /// The device refused every configuration tried, or failed to start.
+    #[error("audio device `{device}`: {detail} (use --no-audio to move the head without sound)")]
+    Device {
+        /// The device.
+        device: String,
+        /// cpal's message.
+        detail: String,
+    },
+}
+
+/// When the frame `frame` (of the clip) is heard, as nanoseconds after `base`.
+#[derive(Debug)]
+struct Stamp {
+    seq: AtomicU64,
+    frame: AtomicU64,
+    heard_ns: AtomicU64,
+}
+
+impl Stamp {
+    fn publish(&self, frame: u64, heard_ns: u64) {
+        self.seq.fetch_add(1, Ordering::AcqRel);
+        self.frame.store(frame, Ordering::Release);
+        self.heard_ns.store(heard_ns, Ordering::Release);
+        self.seq.fetch_add(1, Ordering::AcqRel);
+    }
+
+    /// The latest (frame, heard_ns), or None before the first callback.
+    fn read(&self) -> Option<(u64, u64)> {
+        loop {
+            let s0 = self.seq.load(Ordering::Acquire);
+            if s0 == 0 {
+                return None;
+            }
+            let f = self.frame.load(Ordering::Acquire);
+            let h = self.heard_ns.load(Ordering::Acquire);
+            if s0.is_multiple_of(2) && self.seq.load(Ordering::Acquire) == s0 {
+                return Some((f, h));
+            }
+            std::hint::spin_loop();
+        }
+    }
+}
+
+/// A clip playing on an output device.
+pub struct Playback {
+    _stream: cpal::Stream,
+    stamp: Arc<Stamp>,
+    finished: Arc<AtomicBool>,
+    base: Instant,
+    rate: u32,
+    device: String,
+    frames: u64,
+}
+
+impl std::fmt::Debug for Playback {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Playback")
+            .field("device", &self.device)
+            .field("rate", &self.rate)
+            .finish()
+    }
+}
+
+fn device_name(d: &cpal::Device) -> String {
+    d.description()
+        .map(|x| x.name().to_string())
+        .unwrap_or_else(|_| "unnamed device".into())
+}
+
+/// The output device called `name` (its description or id), or the default one.
+fn pick_device(name: Option<&str>) -> Result<cpal::Device, PlaybackError> {
+    let host = cpal::default_host();
+    let Some(name) = name else {
+        return host.default_output_device().ok_or(PlaybackError::NoDevice);
+    };
+    let devices: Vec<cpal::Device> = host
+        .output_devices()
+        .map(Iterator::collect)
+        .unwrap_or_default();
+    let id = |d: &cpal::Device| d.id().map(|i| i.to_string()).unwrap_or_default();
+    if let Some(d) = devices
+        .iter()
+        .find(|d| device_name(d) == name || id(d) == name)
+    {
+        return Ok(d.clone());
+    }
+    let available = devices
+        .iter()
+        .map(device_name)
+        .collect::<Vec<_>>()
+        .join(", ");
+    Err(PlaybackError::UnknownDevice {
+        name: name.to_string(),
+        available: if available.is_empty() {
+            "none".into()
+        } else {
+            available
+        },
+    })
+}
+
+impl Playback {
+    /// Starts playing `mono` (samples at `rate` Hz, in [-1, 1]) on `device` (None = default).
+    /// The clip's own rate is used when the device takes it (bit-exact for 16-bit input);
+    /// otherwise it is resampled to 16 kHz.
+    pub fn start(mono: &[f32], rate: u32, device: Option<&str>) -> Result<Self, PlaybackError> {
+        let dev = pick_device(device)?;
+        let name = device_name(&dev);
+        let err = |detail: String| PlaybackError::Device {
+            device: name.clone(),
+            detail,
+        };
+        let ranges: Vec<_> = dev
+            .supported_output_configs()
+            .map_err(|e| err(e.to_string()))?
+            .collect();
+        // 16-bit at the clip's rate first, then float; then 16 kHz.
+        let mut chosen = None;
+        'search: for want in [rate, super::MODEL_RATE_HZ] {
+            for format in [cpal::SampleFormat::I16, cpal::SampleFormat::F32] {
+                for r in &ranges {
+                    if r.sample_format() == format
+                        && r.min_sample_rate() <= want
+                        && want <= r.max_sample_rate()
+                    {
+                        chosen = Some((r.with_sample_rate(want), want));
+                        break 'search;
+                    }
+                }
+            }
+        }
+        let (supported, play_rate) = chosen
+            .ok_or_else(|| err(format!("takes neither {rate} Hz nor 16 kHz, as i16 or f32")))?;
+        let samples: Vec<f32> = if play_rate == rate {
+            mono.to_vec()
+        } else {
+            let mut r = Resampler::new(rate).map_err(|e| err(e.to_string()))?;
+            let mut out = Vec::new();
+            r.push(mono, &mut out).map_err(|e| err(e.to_string()))?;
+            r.finish(&mut out).map_err(|e| err(e.to_string()))?;
+            out
+        };
+        let channels = usize::from(supported.channels());
+        let format = supported.sample_format();
+        let config = supported.config();
+        let frames = samples.len() as u64;
+        let stamp = Arc::new(Stamp {
+            seq: AtomicU64::new(0),
+            frame: AtomicU64::new(0),
+            heard_ns: AtomicU64::new(0),
+        });
+        let finished = Arc::new(AtomicBool::new(false));
+        let base = Instant::now();
+        let on_error = |_e: cpal::Error| {};
+        let stream = match format {
+            cpal::SampleFormat::I16 => {
+                let pcm: Arc<[i16]> = samples
+                    .iter()
+                    .map(|s| (s * 32768.0).round().clamp(-32768.0, 32767.0) as i16)
+                    .collect();
+                let mut feed = Feed::new(
+                    pcm,
+                    channels,
+                    Arc::clone(&stamp),
+                    Arc::clone(&finished),
+                    base,
+                );
+                dev.build_output_stream::<i16, _, _>(
+                    config,
+                    move |out, info| feed.fill(out, info, 0),
+                    on_error,
+                    None,
+                )
+            }
+            _ => {
+                let pcm: Arc<[f32]> = samples.into();
+                let mut feed = Feed::new(
+                    pcm,
+                    channels,
+                    Arc::clone(&stamp),
+                    Arc::clone(&finished),
+                    base,
+                );
+                dev.build_output_stream::<f32, _, _>(
+                    config,
+                    move |out, info| feed.fill(out, info, 0.0),
+                    on_error,
+                    None,
+                )
+            }
+        }
+        .map_err(|e| err(e.to_string()))?;
+        stream.play().map_err(|e| err(e.to_string()))?;
+        Ok(Self {
+            _stream: stream,
+            stamp,
+            finished,
+            base,
+            rate: play_rate,
+            device: name,
+            frames,
+        })
+    }
+
+    /// The device's name.
+    pub fn device(&self) -> &str {
+        &self.device
+    }
+
+    /// Seconds of the clip heard at `at` (negative before it starts; None before the first
+    /// callback).
+    pub fn position_s(&self, at: Instant) -> Option<f64> {
+        let (frame, heard_ns) = self.stamp.read()?;
+        let now_ns = at.duration_since(self.base).as_nanos() as f64;
+        Some(
+            (frame as f64 + (now_ns - heard_ns as f64) * 1e-9 * f64::from(self.rate))
+                / f64::from(self.rate),
+        )
+    }
+
+    /// When the clip's second `t_s` is heard (None before the first callback).
+    pub fn instant_of(&self, t_s: f64) -> Option<Instant> {
+        let (frame, heard_ns) = self.stamp.read()?;
+        let dt = t_s - frame as f64 / f64::from(self.rate);
+        let ns = heard_ns as f64 + dt * 1e9;
+        Some(self.base + Duration::from_nanos(ns.max(0.0) as u64))
+    }
+
+    /// True once every sample has been handed to the device.
+    pub fn finished(&self) -> bool {
+        self.finished.load(Ordering::Acquire)
+    }
+
+    /// The clip's length, seconds.
+    pub fn duration_s(&self) -> f64 {
+        self.frames as f64 / f64::from(self.rate)
+    }
+}
+
+/// The callback's state: the clip, where it is, and the published stamp.
+struct Feed<T> {
+    pcm: Arc<[T]>,
+    channels: usize,
+    next: usize,
+    stamp: Arc<Stamp>,
+    finished: Arc<AtomicBool>,
+    base: Instant,
+}
+
+impl<T: Copy> Feed<T> {
+    fn new(
+        pcm: Arc<[T]>,
+        channels: usize,
+        stamp: Arc<Stamp>,
+        finished: Arc<AtomicBool>,
+        base: Instant,
+    ) -> Self {
+        Self {
+            pcm,
+            channels: channels.max(1),
+            next: 0,
+            stamp,
+            finished,
+            base,
+        }
+    }
+
+    /// The audio callback: copy, publish the stamp; nothing else (real-time path).
+    fn fill(&mut self, out: &mut [T], info: &cpal::OutputCallbackInfo, silence: T) {
+        let ts = info.timestamp();
+        let delay = ts.playback.saturating_duration_since(ts.callback);
+        let heard = Instant::now().duration_since(self.base) + delay;
+        self.stamp
+            .publish(self.next as u64, heard.as_nanos() as u64);
+        for frame in out.chunks_mut(self.channels) {
+            let v = self.pcm.get(self.next).copied().unwrap_or(silence);
+            frame.fill(v);
+            self.next += 1;
+        }
+        if self.next >= self.pcm.len() {
+            self.finished.store(true, Ordering::Release);
+        }
+    }
+}
+
+/// The control loop's clock from a playing clip: loop time = seconds of the clip heard.
+pub struct PlaybackClock<'a> {
+    playback: &'a Playback,
+}
+
+impl<'a> PlaybackClock<'a> {
+    /// Follows `playback`.
+    pub fn new(playback: &'a Playback) -> Self {
+        Self { playback }
+    }
+}
+
+impl crate::bus::control::Clock for PlaybackClock<'_> {
+    fn now_s(&self) -> f64 {
+        self.playback
+            .position_s(Instant::now())
+            .unwrap_or(0.0)
+            .max(0.0)
+    }
+
+    fn wait_until(&mut self, t_s: f64) {
+        // Before the first callback there is no mapping yet: wait for it.
+        let deadline = loop {
+            match self.playback.instant_of(t_s) {
+                Some(i) => break i,
+                None => std::thread::sleep(Duration::from_millis(1)),
+            }
+        };
+        let mut clock = crate::bus::control::WallClock::start();
+        let now = Instant::now();
+        if let Some(left) = deadline.checked_duration_since(now) {
+            clock.wait_until(left.as_secs_f64());
+        }
+    }
+}
