@@ -519,7 +519,12 @@ fn a_real_port_that_does_not_exist_is_a_clear_error() {
         nod::robot::DEFAULT_TOML.replace("port = \"auto\"", "port = \"/dev/nod-no-such-port\""),
     )
     .expect("write");
-    let out = support::nod(&["speak", "--robot", toml.to_str().expect("utf-8")]);
+    let out = support::nod(&[
+        "speak",
+        "--no-audio",
+        "--robot",
+        toml.to_str().expect("utf-8"),
+    ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -534,7 +539,7 @@ fn ctrl_c_on_nod_speak_eases_out_and_exits_cleanly() {
     let dir = tempfile::tempdir().expect("tempdir");
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_nod"))
         .current_dir(dir.path())
-        .args(["speak", "--telemetry", "t.csv"])
+        .args(["speak", "--no-audio", "--telemetry", "t.csv"])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("nod speak starts");

@@ -154,31 +154,12 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .context("installing the Ctrl-C handler")?;
 
-    let audio = if args.no_audio || args.lockstep {
-        None
-    } else {
-        let mut reader = WavReader::open(&input)?;
-        let rate = reader.info().sample_rate_hz;
-        let mut mono = Vec::new();
-        while reader.read_mono(1 << 16, &mut mono)? > 0 {}
-        let p = Playback::start(&mono, rate, args.audio_device.as_deref())?;
-        eprintln!("nod speak: playing {} on `{}`", input.display(), p.device());
-        plan.lead_s = args.lead_ms / 1000.0;
-        Some(p)
-    };
-    let clock = || -> Box<dyn Clock + '_> {
-        match &audio {
-            Some(p) => Box::new(PlaybackClock::new(p)),
-            None if args.lockstep => Box::new(StepClock::default()),
-            None => Box::new(WallClock::start()),
-        }
-    };
-
     if !use_sim {
         let path = port::resolve(args.port.as_deref().unwrap_or(&robot.bus.port))?;
         let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
         servos.check_models()?;
-        let result = run(&mut servos, &plan, &mut clock(), &stop);
+        let audio = start_audio(args, &input, &mut plan)?;
+        let result = run(&mut servos, &plan, &mut clock(args, audio.as_ref()), &stop);
         return finish(result, Some(period_s), &path);
     }
 
@@ -202,7 +183,16 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
     let result = servos
         .check_models()
-        .map(|_| run(&mut servos, &plan, &mut clock(), &stop));
+        .map_err(anyhow::Error::from)
+        .and_then(|_| {
+            let audio = start_audio(args, &input, &mut plan)?;
+            Ok(run(
+                &mut servos,
+                &plan,
+                &mut clock(args, audio.as_ref()),
+                &stop,
+            ))
+        });
     drop(servos);
     sim.stop()?;
     let telemetry = sink
@@ -230,6 +220,30 @@ pub fn run_cmd(args: &Args) -> Result<()> {
         );
     }
     outcome
+}
+
+/// Starts playing the speech unless told not to; sets the plan's lead when it plays.
+fn start_audio(args: &Args, input: &Path, plan: &mut Plan<'_>) -> Result<Option<Playback>> {
+    if args.no_audio || args.lockstep {
+        return Ok(None);
+    }
+    let mut reader = WavReader::open(input)?;
+    let rate = reader.info().sample_rate_hz;
+    let mut mono = Vec::new();
+    while reader.read_mono(1 << 16, &mut mono)? > 0 {}
+    let p = Playback::start(&mono, rate, args.audio_device.as_deref())?;
+    eprintln!("nod speak: playing {} on `{}`", input.display(), p.device());
+    plan.lead_s = args.lead_ms / 1000.0;
+    Ok(Some(p))
+}
+
+/// The loop's clock: the playback clock with audio, else lockstep or the wall clock.
+fn clock<'a>(args: &Args, audio: Option<&'a Playback>) -> Box<dyn Clock + 'a> {
+    match audio {
+        Some(p) => Box::new(PlaybackClock::new(p)),
+        None if args.lockstep => Box::new(StepClock::default()),
+        None => Box::new(WallClock::start()),
+    }
 }
 
 fn finish(result: Result<Summary, RunError>, period_s: Option<f64>, target: &str) -> Result<()> {
