@@ -113,3 +113,121 @@ fn an_unknown_audio_device_names_the_ones_there_are() {
         "{err}"
     );
 }
+
+/// The bundled sample as raw s16le mono 16 kHz, followed by `pad` seconds of silence.
+fn sample_raw(pad_s: f64) -> Vec<u8> {
+    let mut s = support::sample_i16();
+    s.extend(std::iter::repeat_n(0i16, (pad_s * 16_000.0) as usize));
+    s.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+fn read_targets(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .expect("targets")
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+/// A microphone that is a file (cpal → ALSA `type file` with `infile`), and the same samples
+/// on standard input: the live pipeline predicts the same targets, frame for frame.
+#[test]
+fn listen_from_a_captured_file_and_from_stdin_agree_frame_for_frame() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let raw = dir.path().join("speech.raw");
+    std::fs::write(&raw, sample_raw(2.0)).expect("raw");
+    let conf = dir.path().join("asound.conf");
+    std::fs::write(
+        &conf,
+        format!(
+            r#"pcm.!default {{
+    type file
+    slave.pcm "discard"
+    file "/dev/null"
+    infile "{}"
+    format "raw"
+    hint {{ show on description "nod test: capture from a file" }}
+}}
+pcm.discard {{
+    type null
+}}
+"#,
+            raw.display()
+        ),
+    )
+    .expect("conf");
+    let out = nod_with_alsa(
+        &conf,
+        dir.path(),
+        &[
+            "listen",
+            "--sim",
+            "--duration",
+            "1.5",
+            "--targets-out",
+            "mic.csv",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("the microphone → the simulated head"), "{err}");
+
+    let mut child = Command::new(env!("CARGO_BIN_EXE_nod"))
+        .current_dir(dir.path())
+        .args(["listen", "--stdin", "--sim", "--targets-out", "stdin.csv"])
+        .stdin(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("nod listen starts");
+    let bytes = sample_raw(0.0);
+    {
+        use std::io::Write;
+        let mut stdin = child.stdin.take().expect("stdin");
+        stdin.write_all(&bytes).expect("pipe");
+    }
+    let done = child.wait_with_output().expect("exits");
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert!(done.status.success(), "{err}");
+    assert!(err.contains("398 frames, 0 samples dropped"), "{err}");
+
+    let mic = read_targets(&dir.path().join("mic.csv"));
+    let piped = read_targets(&dir.path().join("stdin.csv"));
+    assert_eq!(mic[0], "frame,pitch_deg,yaw_deg,roll_deg");
+    // The speech's frames (the captured stream goes on into its silence padding).
+    let n = 380;
+    assert!(
+        mic.len() > n && piped.len() > n,
+        "{} / {}",
+        mic.len(),
+        piped.len()
+    );
+    assert_eq!(
+        mic[..n],
+        piped[..n],
+        "bit-exact capture gives identical predictions"
+    );
+    let moved = piped[1..]
+        .iter()
+        .map(|l| {
+            l.split(',')
+                .nth(2)
+                .and_then(|v| v.parse::<f64>().ok())
+                .expect("yaw")
+        })
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(
+        moved > 1.0,
+        "the speech moves the head: peak |yaw| target {moved}°"
+    );
+}
+
+#[test]
+fn listen_without_a_microphone_is_a_clear_error() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let conf = dir.path().join("asound.conf");
+    std::fs::write(&conf, "# nothing\n").expect("conf");
+    let out = nod_with_alsa(&conf, dir.path(), &["listen", "--sim", "--duration", "1"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--stdin"), "{err}");
+}

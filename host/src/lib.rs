@@ -8,7 +8,14 @@ pub mod bus;
 pub mod corpus;
 pub mod eval;
 pub mod features;
+pub mod live;
 pub mod model;
 pub mod motion;
 pub mod plot;
 pub mod robot;
+
+/// In this crate's unit tests, allocation inside `assert_no_alloc` scopes panics: the audio
+/// callbacks are checked to allocate nothing.
+#[cfg(test)]
+#[global_allocator]
+static ALLOCATOR: assert_no_alloc::AllocDisabler = assert_no_alloc::AllocDisabler;

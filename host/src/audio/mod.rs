@@ -4,6 +4,7 @@
 //! is accepted. Channels are averaged to mono, then resampled with `rubato`'s FFT resampler. The
 //! file is read in bounded chunks, so a file of any length is processed in constant memory.
 
+pub mod capture;
 pub mod playback;
 mod resample;
 mod wav;

@@ -346,3 +346,44 @@ impl crate::bus::control::Clock for PlaybackClock<'_> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_playback_callback_neither_allocates_nor_blocks_and_publishes_its_clock() {
+        let pcm: Arc<[i16]> = (0..1000).map(|i| i as i16).collect();
+        let stamp = Arc::new(Stamp {
+            seq: AtomicU64::new(0),
+            frame: AtomicU64::new(0),
+            heard_ns: AtomicU64::new(0),
+        });
+        let finished = Arc::new(AtomicBool::new(false));
+        let base = Instant::now();
+        let mut feed = Feed::new(pcm, 2, Arc::clone(&stamp), Arc::clone(&finished), base);
+        let at = cpal::StreamInstant::from_nanos(1_000_000);
+        let later = cpal::StreamInstant::from_nanos(21_000_000);
+        let info = cpal::OutputCallbackInfo::new(cpal::OutputStreamTimestamp {
+            callback: at,
+            playback: later,
+        });
+        let mut out = [0i16; 512];
+        assert_no_alloc::assert_no_alloc(|| {
+            feed.fill(&mut out, &info, 0);
+            feed.fill(&mut out, &info, 0);
+        });
+        // Interleaved stereo: each frame carries the sample on both channels.
+        assert_eq!(&out[..4], &[256, 256, 257, 257]);
+        let (frame, heard_ns) = stamp.read().expect("published");
+        assert_eq!(frame, 256, "the second callback started at frame 256");
+        // Heard 20 ms (playback − callback) after the callback ran.
+        assert!(heard_ns >= 20_000_000, "{heard_ns}");
+        assert!(!finished.load(Ordering::Acquire));
+        for _ in 0..3 {
+            feed.fill(&mut out, &info, 0);
+        }
+        assert!(finished.load(Ordering::Acquire));
+        assert!(out[250..].iter().all(|s| *s == 0), "silence after the clip");
+    }
+}

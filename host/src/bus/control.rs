@@ -84,6 +84,23 @@ impl Clock for StepClock {
     }
 }
 
+/// Where the loop's targets come from: a precomputed trajectory, or a live pipeline.
+pub trait Targets {
+    /// Target angles (degrees) and whether the speaker is talking, at loop time `t_s`.
+    fn at(&mut self, t_s: f64) -> ([f32; 3], bool);
+    /// The last time with targets (∞ while a live source is still running).
+    fn end_s(&self) -> f64;
+}
+
+impl Targets for &Trajectory {
+    fn at(&mut self, t_s: f64) -> ([f32; 3], bool) {
+        Trajectory::at(self, t_s)
+    }
+    fn end_s(&self) -> f64 {
+        self.time_s.last().copied().unwrap_or(0.0)
+    }
+}
+
 /// What to run.
 #[derive(Debug, Clone, Copy)]
 pub struct Plan<'a> {
@@ -192,6 +209,18 @@ pub fn run(
     clock: &mut impl Clock,
     stop: &AtomicBool,
 ) -> Result<Summary, RunError> {
+    let mut trajectory = plan.trajectory;
+    run_with(servos, plan, &mut trajectory, clock, stop)
+}
+
+/// [`run`] with targets from `targets` instead of `plan.trajectory` (a live pipeline).
+pub fn run_with(
+    servos: &mut Servos,
+    plan: &Plan<'_>,
+    targets: &mut dyn Targets,
+    clock: &mut impl Clock,
+    stop: &AtomicBool,
+) -> Result<Summary, RunError> {
     let mut summary = Summary::default();
     let fail = |error: BusError, mut summary: Summary, joint, servos: &Servos| {
         summary.retries = servos.stats.retries;
@@ -228,11 +257,12 @@ pub fn run(
     let dt = f64::from(shaper.dt());
     let t0 = clock.now_s();
     shaper.start(0.0, to_degrees(servos, present));
-    let end = plan.trajectory.time_s.last().copied().unwrap_or(0.0);
-    let budget = end + 2.0 * f64::from(plan.shaper.ease_s) + 2.0;
-    summary.periods_s.reserve(((budget / dt) as usize) + 16);
-    summary.setpoints_deg.reserve(((budget / dt) as usize) + 16);
-    summary.cycles_s.reserve(((budget / dt) as usize) + 16);
+    let tail = 2.0 * f64::from(plan.shaper.ease_s) + 2.0;
+    // Records for up to 10 minutes are allocated up front; longer runs grow them rarely.
+    let expected = ((targets.end_s().min(600.0) + tail) / dt) as usize + 16;
+    summary.periods_s.reserve(expected);
+    summary.setpoints_deg.reserve(expected);
+    summary.cycles_s.reserve(expected);
     let mut active = [true; 3];
     let mut fault: Option<(BusError, Option<usize>)> = None;
     let mut stopping = false;
@@ -244,13 +274,15 @@ pub fn run(
         k += 1;
         let t = k as f64 * dt;
         clock.wait_until(t0 + t);
+        let end = targets.end_s();
+        let budget = end + tail;
         let wants_stop = stop.load(Ordering::Relaxed) && !stopping;
         if (t > end || wants_stop || fault.is_some()) && !stopping {
             stopping = true;
             summary.interrupted = wants_stop;
             shaper.stop(t as f32);
         }
-        let (target, speech) = plan.trajectory.at(t + plan.lead_s);
+        let (target, speech) = targets.at(t + plan.lead_s);
         let o = shaper.step(t as f32, target.map(Degrees), speech);
         let goals: [Ticks; 3] = std::array::from_fn(|i| servos.joints()[i].to_ticks(o.setpoint[i]));
         let now = Instant::now();

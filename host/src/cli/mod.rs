@@ -6,6 +6,7 @@ mod eval;
 mod features;
 mod jog;
 mod limits;
+mod listen;
 mod output;
 mod plot;
 mod predict;
@@ -43,6 +44,8 @@ enum Command {
     Limits(limits::Args),
     /// Speech in, a moving head out: on the simulated head, or the robot when configured.
     Speak(speak::Args),
+    /// Live speech (microphone, or raw PCM on stdin / a pipe) moves the head as it comes.
+    Listen(listen::Args),
     /// List the servos that answer (ID, model, firmware) at each common baud rate.
     Scan(scan::Args),
     /// Move one joint to an angle or by a step, and print where it is.
@@ -66,6 +69,7 @@ pub fn run() -> ExitCode {
         Command::Speak(args) => speak::run_cmd(&args),
         Command::Sim(args) => sim::run(&args),
         Command::Scan(args) => scan::run(&args),
+        Command::Listen(args) => listen::run(&args),
         Command::Jog(args) => jog::run(&args),
         Command::Render(args) => render::run(&args),
     };

@@ -179,6 +179,22 @@ impl Model {
             .collect()
     }
 
+    /// One frame's prediction without allocating: `hidden` is scratch of
+    /// [`Model::hidden_units`] values (for live audio).
+    pub fn predict_one(&self, features: &[f32; FEATURE_DIM], hidden: &mut [f32]) -> Angles {
+        let n = &self.normalisation;
+        let x: [f32; FEATURE_DIM] =
+            std::array::from_fn(|c| (features[c] - n.input_mean[c]) / n.input_std[c]);
+        let mut y = [0.0f32; 3];
+        self.net.forward_one(&x, hidden, &mut y);
+        std::array::from_fn(|k| y[k] * n.output_std[k] + n.output_mean[k])
+    }
+
+    /// Hidden units of the network.
+    pub fn hidden_units(&self) -> usize {
+        self.net.shape().hidden
+    }
+
     /// The prediction under the model stage's output smoothing: a centred moving average of
     /// [`OUTPUT_SMOOTHING_FRAMES`] (±100 ms of look-ahead). The frame-wise network jitters from
     /// frame to frame, far faster than a head moves; left in, the servo limits would have to

@@ -1,0 +1,145 @@
+//! `nod listen [--audio-device NAME | --stdin [--rate HZ] | --input PIPE] [--robot] [--sim]`:
+//! live speech → streaming features → network → shaper → bus, with the smallest lookahead the
+//! features allow. `--stdin` / `--input` take raw signed 16-bit little-endian mono PCM, so a
+//! robot's text-to-speech can play its audio and pipe the same samples to nod.
+
+use super::connect::connect;
+use super::predict::load_model;
+use anyhow::{Context, Result, bail};
+use nod::audio::capture::{from_reader, microphone};
+use nod::bus::control::{Plan, WallClock, run_with};
+use nod::live::LiveTargets;
+use nod::motion::Trajectory;
+use nod::robot::Robot;
+use nod_sim::server::Options;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Arguments of `nod listen`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Microphone (its name or id; default: the system's default input).
+    #[arg(long, value_name = "NAME")]
+    audio_device: Option<String>,
+    /// Read raw s16le mono PCM from standard input instead of a microphone.
+    #[arg(long, conflicts_with_all = ["audio_device", "input"])]
+    stdin: bool,
+    /// Read raw s16le mono PCM from this file or named pipe.
+    #[arg(long, value_name = "PATH", conflicts_with = "audio_device")]
+    input: Option<PathBuf>,
+    /// Sample rate of the raw PCM, Hz.
+    #[arg(long, default_value_t = 16_000)]
+    rate: u32,
+    /// Robot configuration (missing = the built-in default, on the simulated head).
+    #[arg(long, default_value = "robot.toml")]
+    robot: PathBuf,
+    /// Drive the simulated head even when a robot is configured.
+    #[arg(long)]
+    sim: bool,
+    /// Serial port, overriding robot.toml's bus.port.
+    #[arg(long)]
+    port: Option<String>,
+    /// Model file (default: the bundled model).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Stop after this many seconds (default: at the end of the input, or Ctrl-C).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Write each frame's (smoothed) prediction here: `frame,pitch_deg,yaw_deg,roll_deg`.
+    #[arg(long, value_name = "CSV")]
+    targets_out: Option<PathBuf>,
+}
+
+/// Runs the command.
+pub fn run(args: &Args) -> Result<()> {
+    let robot = Robot::load(Some(&args.robot))?;
+    let model = load_model(args.model.as_deref())?;
+    if !(8_000..=192_000).contains(&args.rate) {
+        bail!("--rate must be 8000..=192000 Hz, not {}", args.rate);
+    }
+    let mut c = connect(&robot, args.port.as_deref(), args.sim, Options::default())?;
+    c.servos.check_models()?;
+    let source = if args.stdin {
+        from_reader(std::io::stdin(), args.rate)
+    } else if let Some(p) = &args.input {
+        let f = std::fs::File::open(p).with_context(|| format!("opening {}", p.display()))?;
+        from_reader(f, args.rate)
+    } else {
+        microphone(args.audio_device.as_deref())?
+    };
+    let mut live = LiveTargets::new(source, &model, args.targets_out.is_some())?;
+    let empty = Trajectory::default();
+    let plan = Plan {
+        trajectory: &empty,
+        shaper: robot.shaper,
+        at_end: robot.bus.at_end,
+        on_fault: robot.bus.on_fault,
+        health_every: (robot.shaper.control_rate_hz / 10.0).round().max(1.0) as u32,
+        lead_s: 0.0,
+        watchdog_ms: robot.bus.watchdog_ms,
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")?;
+    if let Some(d) = args.duration {
+        let flag = Arc::clone(&stop);
+        std::thread::spawn(move || {
+            std::thread::sleep(std::time::Duration::from_secs_f64(d.max(0.0)));
+            flag.store(true, Ordering::Relaxed);
+        });
+    }
+    eprintln!(
+        "nod listen: {} → {}; Ctrl-C to stop",
+        if args.stdin {
+            "standard input".to_string()
+        } else if let Some(p) = &args.input {
+            p.display().to_string()
+        } else {
+            "the microphone".to_string()
+        },
+        if c.sim.is_some() {
+            "the simulated head"
+        } else {
+            c.path.as_str()
+        }
+    );
+    let result = run_with(
+        &mut c.servos,
+        &plan,
+        &mut live,
+        &mut WallClock::start(),
+        &stop,
+    );
+    let mut hops = live.stats.hop_s.clone();
+    hops.sort_by(f64::total_cmp);
+    let median_us = hops.get(hops.len() / 2).map_or(0.0, |h| h * 1e6);
+    eprintln!(
+        "nod listen: {} frames, {} samples dropped, processing median {median_us:.1} µs per hop",
+        live.stats.frames,
+        live.dropped()
+    );
+    if let Some(p) = &args.targets_out {
+        let mut out = super::output::Output::create(Some(p))?;
+        let w = out.writer();
+        writeln!(w, "frame,pitch_deg,yaw_deg,roll_deg")?;
+        for (i, a) in &live.stats.predictions {
+            writeln!(w, "{i},{:.4},{:.4},{:.4}", a[0], a[1], a[2])?;
+        }
+        out.commit()?;
+    }
+    match result {
+        Ok(s) => {
+            eprintln!(
+                "nod listen: {:.2} s, {} setpoints, {} bus errors retried{}",
+                s.duration_s,
+                s.setpoints,
+                s.retries,
+                if s.interrupted { " (stopped)" } else { "" }
+            );
+            Ok(())
+        }
+        Err(e) => bail!("{} (the other joints eased to neutral)", e.error),
+    }
+}

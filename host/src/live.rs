@@ -1,0 +1,183 @@
+//! The live pipeline: samples from a [`Source`] → 16 kHz → streaming features → the network,
+//! frame by frame → causal smoothing → targets for the control loop. It runs on the control
+//! thread, never in an audio callback; its buffers are allocated up front.
+
+use crate::audio::Resampler;
+use crate::audio::capture::Source;
+use crate::bus::control::Targets;
+use crate::features::FeatureStream;
+use crate::model::Model;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+/// Frames of the causal moving average on the network's output: 11 frames (50 ms of delay),
+/// half the centred window files get, because live audio has no future to look at.
+pub const LIVE_SMOOTHING_FRAMES: usize = 11;
+
+/// Why the live pipeline could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    /// The source's rate cannot be resampled.
+    #[error(transparent)]
+    Audio(#[from] crate::audio::AudioError),
+    /// The model's feature configuration.
+    #[error(transparent)]
+    Features(#[from] crate::features::FeatureError),
+}
+
+/// What the live pipeline did, for the summary and the latency figures.
+#[derive(Debug, Clone, Default)]
+pub struct LiveStats {
+    /// Frames predicted.
+    pub frames: u64,
+    /// Wall time per processed 10 ms hop (resampling, features, network), seconds.
+    pub hop_s: Vec<f64>,
+    /// Each frame's prediction: (frame index, smoothed angles).
+    pub predictions: Vec<(u64, [f32; 3])>,
+}
+
+/// Targets from live audio.
+pub struct LiveTargets<'m> {
+    source: Source,
+    model: &'m Model,
+    resampler: Option<Resampler>,
+    features: FeatureStream,
+    raw: Vec<f32>,
+    resampled: Vec<f32>,
+    hidden: Vec<f32>,
+    history: [[f32; 3]; LIVE_SMOOTHING_FRAMES],
+    filled: usize,
+    latest: [f32; 3],
+    speech: bool,
+    peak_energy: f32,
+    hangover: u32,
+    end_s: f64,
+    keep_predictions: bool,
+    taken: u64,
+    /// What happened.
+    pub stats: LiveStats,
+}
+
+impl<'m> LiveTargets<'m> {
+    /// The pipeline over `source` with `model`; `keep_predictions` records every frame's
+    /// output (for tests and `--targets-out`).
+    pub fn new(
+        source: Source,
+        model: &'m Model,
+        keep_predictions: bool,
+    ) -> Result<Self, LiveError> {
+        let resampler = if source.rate == crate::audio::MODEL_RATE_HZ {
+            None
+        } else {
+            Some(Resampler::new(source.rate)?)
+        };
+        let chunk = source.rate as usize; // one second per drain at most
+        Ok(Self {
+            resampler,
+            features: FeatureStream::new(&model.features)?,
+            raw: Vec::with_capacity(chunk),
+            resampled: Vec::with_capacity(2 * chunk),
+            hidden: vec![0.0; model.hidden_units()],
+            history: [[0.0; 3]; LIVE_SMOOTHING_FRAMES],
+            filled: 0,
+            latest: [0.0; 3],
+            speech: false,
+            peak_energy: f32::MIN,
+            hangover: 0,
+            end_s: f64::INFINITY,
+            keep_predictions,
+            taken: 0,
+            stats: LiveStats {
+                hop_s: Vec::with_capacity(60 * 100),
+                predictions: Vec::with_capacity(if keep_predictions { 60 * 100 } else { 0 }),
+                ..LiveStats::default()
+            },
+            source,
+            model,
+        })
+    }
+
+    /// Samples dropped because the pipeline fell behind.
+    pub fn dropped(&self) -> u64 {
+        self.source.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Takes what arrived and runs it through; returns how many frames came out.
+    fn pump(&mut self, t_s: f64) -> usize {
+        let started = Instant::now();
+        self.raw.clear();
+        let mut n = self.source.samples.slots().min(self.raw.capacity());
+        if self.source.paced {
+            let due = (t_s.max(0.0) * f64::from(self.source.rate)) as u64;
+            n = n.min(due.saturating_sub(self.taken) as usize);
+        }
+        self.taken += n as u64;
+        if let Ok(chunk) = self.source.samples.read_chunk(n) {
+            let (a, b) = chunk.as_slices();
+            self.raw.extend_from_slice(a);
+            self.raw.extend_from_slice(b);
+            chunk.commit_all();
+        }
+        let ended = self.source.ended.load(Ordering::Acquire) && self.source.samples.is_empty();
+        let input: &[f32] = match self.resampler.as_mut() {
+            Some(r) => {
+                self.resampled.clear();
+                let ok = r.push(&self.raw, &mut self.resampled).is_ok();
+                if ended && ok {
+                    let _ = r.finish(&mut self.resampled);
+                }
+                &self.resampled
+            }
+            None => &self.raw,
+        };
+        if !input.is_empty() && self.features.push(input).is_err() {
+            self.end_s = self.end_s.min(t_s);
+        }
+        if ended && self.end_s.is_infinite() {
+            self.features.finish();
+            self.end_s = t_s;
+        }
+        let mut frames = 0;
+        while let Some(f) = self.features.pop() {
+            frames += 1;
+            let y = self.model.predict_one(&f.features, &mut self.hidden);
+            self.history[(f.index as usize) % LIVE_SMOOTHING_FRAMES] = y;
+            self.filled = (self.filled + 1).min(LIVE_SMOOTHING_FRAMES);
+            let mut sum = [0.0f32; 3];
+            for h in &self.history[..self.filled] {
+                for k in 0..3 {
+                    sum[k] += h[k];
+                }
+            }
+            self.latest = sum.map(|s| s / self.filled as f32);
+            // Speech: within 35 dB of a slowly decaying peak, with a 50 ms hangover.
+            self.peak_energy = (self.peak_energy - 0.01).max(f.log_energy);
+            if f.log_energy > self.peak_energy - 35.0 / 4.343 {
+                self.hangover = 5;
+            } else {
+                self.hangover = self.hangover.saturating_sub(1);
+            }
+            self.speech = self.hangover > 0;
+            if self.keep_predictions {
+                self.stats.predictions.push((f.index, self.latest));
+            }
+        }
+        self.stats.frames += frames as u64;
+        if frames > 0 {
+            let per_hop = started.elapsed().as_secs_f64() / frames as f64;
+            self.stats.hop_s.push(per_hop);
+        }
+        frames
+    }
+}
+
+impl Targets for LiveTargets<'_> {
+    fn at(&mut self, t_s: f64) -> ([f32; 3], bool) {
+        self.pump(t_s);
+        (self.latest, self.speech)
+    }
+
+    fn end_s(&self) -> f64 {
+        self.end_s
+    }
+}
