@@ -231,3 +231,102 @@ fn listen_without_a_microphone_is_a_clear_error() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--stdin"), "{err}");
 }
+
+/// A JACK server on its dummy backend (real-time pacing without a sound card), stopped when
+/// dropped. Each test gets its own server name.
+struct Jack {
+    child: std::process::Child,
+    name: String,
+}
+
+impl Jack {
+    fn start(tag: &str) -> Jack {
+        let name = format!("nod-{tag}-{}", std::process::id());
+        let child = Command::new("jackd")
+            .env("JACK_NO_AUDIO_RESERVATION", "1")
+            .args([
+                "-n",
+                &name,
+                "--no-realtime",
+                "-d",
+                "dummy",
+                "-r",
+                "48000",
+                "-p",
+                "256",
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("jackd (scripts/setup installs jackd2)");
+        std::thread::sleep(std::time::Duration::from_millis(700));
+        Jack { child, name }
+    }
+}
+
+impl Drop for Jack {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+const JACK_CONF: &str = r#"pcm.!default {
+    type plug
+    slave.pcm "jackout"
+    hint { show on description "nod test: JACK dummy backend (paced)" }
+}
+pcm.jackout {
+    type jack
+    playback_ports {
+        0 system:playback_1
+        1 system:playback_2
+    }
+}
+"#;
+
+/// Median of `nod speak`'s goal-arrival − audio-heard offsets (ms) with this lead.
+fn paced_offset_ms(jack: &Jack, dir: &Path, lead_ms: &str) -> f64 {
+    let conf = dir.join("jack.conf");
+    std::fs::write(&conf, JACK_CONF).expect("conf");
+    let log = dir.join(format!("sync{lead_ms}.csv"));
+    let out = Command::new(env!("CARGO_BIN_EXE_nod"))
+        .current_dir(dir)
+        .env("ALSA_CONFIG_PATH", &conf)
+        .env("JACK_DEFAULT_SERVER", &jack.name)
+        .args(["speak", "--lead-ms", lead_ms, "--sync-log"])
+        .arg(&log)
+        .output()
+        .expect("nod runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let mut v: Vec<f64> = std::fs::read_to_string(&log)
+        .expect("sync log")
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .nth(1)
+                .and_then(|x| x.parse().ok())
+                .expect("offset")
+        })
+        .collect();
+    assert!(v.len() > 300, "{} setpoints logged", v.len());
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Played through a paced device, the goals reach the simulated servos when the matching
+/// audio is heard — and exactly `--lead-ms` earlier when asked to lead.
+#[test]
+fn on_a_paced_device_goals_reach_the_servos_with_the_sound_and_lead_by_the_lead() {
+    let jack = Jack::start("sync");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let with = paced_offset_ms(&jack, dir.path(), "0");
+    assert!(
+        with.abs() < 5.0,
+        "goal arrival − audio heard, lead 0: {with} ms"
+    );
+    let ahead = paced_offset_ms(&jack, dir.path(), "100");
+    assert!((ahead + 100.0).abs() < 5.0, "lead 100 ms: {ahead} ms");
+}

@@ -84,6 +84,7 @@ pub struct Stats {
 pub struct Server {
     path: PathBuf,
     world: Arc<Mutex<World>>,
+    arrivals: Arc<Mutex<Vec<Instant>>>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<Stats, ServerError>>>,
 }
@@ -132,13 +133,15 @@ impl Server {
         }
         let world = Arc::new(Mutex::new(world));
         let stop = Arc::new(AtomicBool::new(false));
-        let (w, s) = (Arc::clone(&world), Arc::clone(&stop));
+        let arrivals = Arc::new(Mutex::new(Vec::with_capacity(1 << 16)));
+        let (w, s, a) = (Arc::clone(&world), Arc::clone(&stop), Arc::clone(&arrivals));
         let thread = std::thread::Builder::new()
             .name("nod-sim".into())
-            .spawn(move || serve(master, slave, &w, &s, options))?;
+            .spawn(move || serve(master, slave, &w, &s, &a, options))?;
         Ok(Self {
             path,
             world,
+            arrivals,
             stop,
             thread: Some(thread),
         })
@@ -152,6 +155,15 @@ impl Server {
     /// The simulated world (locked while the guard lives).
     pub fn world(&self) -> MutexGuard<'_, World> {
         lock(&self.world)
+    }
+
+    /// When each packet that wrote a Goal Position was taken off the wire, in order (for
+    /// measuring audio-to-motion sync).
+    pub fn goal_arrivals(&self) -> Vec<Instant> {
+        self.arrivals
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
     }
 
     /// Advances simulated time (for a lockstep host that also waits between cycles).
@@ -188,6 +200,7 @@ fn serve(
     slave: SerialPort,
     world: &Mutex<World>,
     stop: &AtomicBool,
+    arrivals: &Mutex<Vec<Instant>>,
     mut options: Options,
 ) -> Result<Stats, ServerError> {
     let timeout = match options.clock {
@@ -221,11 +234,15 @@ fn serve(
             for byte in buf[..n].chunks(1) {
                 let goals = w.bus().goal_packets;
                 w.receive(byte, &mut out);
-                // Lockstep time moves right after the goal packet, before what follows it.
-                if let Clock::Lockstep { period_s } = options.clock
-                    && w.bus().goal_packets != goals
-                {
-                    w.advance(period_s);
+                if w.bus().goal_packets != goals {
+                    arrivals
+                        .lock()
+                        .unwrap_or_else(PoisonError::into_inner)
+                        .push(Instant::now());
+                    // Lockstep time moves right after the goal packet, before what follows.
+                    if let Clock::Lockstep { period_s } = options.clock {
+                        w.advance(period_s);
+                    }
                 }
             }
             stats.rejected = w.bus().rejected;

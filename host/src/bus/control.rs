@@ -149,6 +149,8 @@ pub struct Summary {
     pub setpoints_deg: Vec<[f64; 3]>,
     /// Present position before motion started, degrees.
     pub start_present_deg: [f64; 3],
+    /// Loop time of the first cycle's start (cycle k runs at `start_s + k × period`).
+    pub start_s: f64,
     /// Highest Present Temperature seen per joint, °C.
     pub peak_temperature_c: [u8; 3],
     /// Largest |Present Current| (Present Load on the XL430) seen per joint, raw units.
@@ -256,6 +258,7 @@ pub fn run_with(
     let mut shaper = Shaper::new(plan.shaper);
     let dt = f64::from(shaper.dt());
     let t0 = clock.now_s();
+    summary.start_s = t0;
     shaper.start(0.0, to_degrees(servos, present));
     let tail = 2.0 * f64::from(plan.shaper.ease_s) + 2.0;
     // Records for up to 10 minutes are allocated up front; longer runs grow them rarely.

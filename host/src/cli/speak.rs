@@ -56,6 +56,10 @@ pub struct Args {
     /// Audio output device (its name or id; default: the system's default output).
     #[arg(long, value_name = "NAME")]
     audio_device: Option<String>,
+    /// With audio on the simulated head: write, per setpoint, when its goal reached the servos
+    /// against when the matching audio was heard (CSV), and print the offset statistics.
+    #[arg(long, value_name = "CSV")]
+    sync_log: Option<PathBuf>,
     /// Move the head this many milliseconds ahead of the sound, to make up for shaping and the
     /// servos' response (with audio only).
     #[arg(
@@ -181,19 +185,28 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     let sim = Server::start(world_for(&robot)?, options)?;
     let path = sim.path().display().to_string();
     let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
+    let mut sync = None;
     let result = servos
         .check_models()
         .map_err(anyhow::Error::from)
         .and_then(|_| {
             let audio = start_audio(args, &input, &mut plan)?;
-            Ok(run(
-                &mut servos,
-                &plan,
-                &mut clock(args, audio.as_ref()),
-                &stop,
-            ))
+            let r = run(&mut servos, &plan, &mut clock(args, audio.as_ref()), &stop);
+            if let (Some(p), Ok(s)) = (&audio, &r) {
+                sync = Some(sync_offsets(
+                    p,
+                    s,
+                    &sim.goal_arrivals(),
+                    period_s,
+                    plan.lead_s,
+                ));
+            }
+            Ok(r)
         });
     drop(servos);
+    if let Some(rows) = &sync {
+        report_sync(rows, args.sync_log.as_deref())?;
+    }
     sim.stop()?;
     let telemetry = sink
         .0
@@ -220,6 +233,58 @@ pub fn run_cmd(args: &Args) -> Result<()> {
         );
     }
     outcome
+}
+
+/// Per setpoint: (audio time its target was taken at, when its goal arrived − when that audio
+/// was heard, seconds). With a lead L the goal is meant to arrive L early.
+fn sync_offsets(
+    playback: &Playback,
+    s: &Summary,
+    arrivals: &[std::time::Instant],
+    period_s: f64,
+    lead_s: f64,
+) -> Vec<(f64, f64)> {
+    // The first goal packet is the start (goals := present), before the first setpoint.
+    let goals = arrivals.get(1..).unwrap_or_default();
+    goals
+        .iter()
+        .enumerate()
+        .filter_map(|(k, at)| {
+            let tau = s.start_s + (k + 1) as f64 * period_s + lead_s;
+            let heard = playback.instant_of(tau)?;
+            let offset = if *at >= heard {
+                at.duration_since(heard).as_secs_f64()
+            } else {
+                -heard.duration_since(*at).as_secs_f64()
+            };
+            (tau <= playback.duration_s()).then_some((tau, offset))
+        })
+        .collect()
+}
+
+fn report_sync(rows: &[(f64, f64)], csv: Option<&Path>) -> Result<()> {
+    if let Some(p) = csv {
+        let mut text = String::from("audio_s,arrival_minus_heard_ms\n");
+        for (t, o) in rows {
+            text.push_str(&format!("{t:.3},{:.3}\n", o * 1e3));
+        }
+        write_whole(p, text.as_bytes())?;
+    }
+    let mut v: Vec<f64> = rows.iter().map(|r| r.1 * 1e3).collect();
+    if v.is_empty() {
+        return Ok(());
+    }
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    v.sort_by(f64::total_cmp);
+    let mut abs: Vec<f64> = v.iter().map(|x| x.abs()).collect();
+    abs.sort_by(f64::total_cmp);
+    eprintln!(
+        "nod speak: goal arrival − audio heard over {} setpoints: mean {mean:.2} ms, median {:.2} ms, |offset| p95 {:.2} ms",
+        v.len(),
+        v[v.len() / 2],
+        abs[(abs.len() - 1) * 95 / 100]
+    );
+    Ok(())
 }
 
 /// Starts playing the speech unless told not to; sets the plan's lead when it plays.
