@@ -37,5 +37,7 @@ reference-check: setup
 bench: setup
 	taskset -c 0 $(CARGO) bench --bench features --bench model
 	$(CARGO) bench -p nod-sim --bench sim
+	$(CARGO) bench -p nod --bench control_loop --bench listen
+	scripts/bench_speak_sync
 	scripts/bench_features_vs_python
 	scripts/bench_training_vs_sklearn

@@ -60,6 +60,10 @@ pub struct Args {
     /// against when the matching audio was heard (CSV), and print the offset statistics.
     #[arg(long, value_name = "CSV")]
     sync_log: Option<PathBuf>,
+    /// Schedule on the wall clock from the moment playback starts instead of the playback
+    /// clock (the naive way; for comparing sync).
+    #[arg(long, hide = true)]
+    wall_clock: bool,
     /// Move the head this many milliseconds ahead of the sound, to make up for shaping and the
     /// servos' response (with audio only).
     #[arg(
@@ -305,6 +309,7 @@ fn start_audio(args: &Args, input: &Path, plan: &mut Plan<'_>) -> Result<Option<
 /// The loop's clock: the playback clock with audio, else lockstep or the wall clock.
 fn clock<'a>(args: &Args, audio: Option<&'a Playback>) -> Box<dyn Clock + 'a> {
     match audio {
+        Some(_) if args.wall_clock => Box::new(WallClock::start()),
         Some(p) => Box::new(PlaybackClock::new(p)),
         None if args.lockstep => Box::new(StepClock::default()),
         None => Box::new(WallClock::start()),
