@@ -30,9 +30,10 @@ pub enum LiveError {
 pub struct LiveStats {
     /// Frames predicted.
     pub frames: u64,
-    /// Wall time per processed 10 ms hop (resampling, features, network), seconds.
+    /// Wall time per processed 10 ms hop (resampling, features, network), seconds; the first
+    /// 10 minutes (preallocated, never grown on the control loop).
     pub hop_s: Vec<f64>,
-    /// Each frame's prediction: (frame index, smoothed angles).
+    /// Each frame's prediction: (frame index, smoothed angles); the first 10 minutes.
     pub predictions: Vec<(u64, [f32; 3])>,
 }
 
@@ -88,8 +89,8 @@ impl<'m> LiveTargets<'m> {
             keep_predictions,
             taken: 0,
             stats: LiveStats {
-                hop_s: Vec::with_capacity(60 * 100),
-                predictions: Vec::with_capacity(if keep_predictions { 60 * 100 } else { 0 }),
+                hop_s: Vec::with_capacity(600 * 100),
+                predictions: Vec::with_capacity(if keep_predictions { 600 * 100 } else { 0 }),
                 ..LiveStats::default()
             },
             source,
@@ -158,14 +159,18 @@ impl<'m> LiveTargets<'m> {
                 self.hangover = self.hangover.saturating_sub(1);
             }
             self.speech = self.hangover > 0;
-            if self.keep_predictions {
+            if self.keep_predictions
+                && self.stats.predictions.len() < self.stats.predictions.capacity()
+            {
                 self.stats.predictions.push((f.index, self.latest));
             }
         }
         self.stats.frames += frames as u64;
         if frames > 0 {
             let per_hop = started.elapsed().as_secs_f64() / frames as f64;
-            self.stats.hop_s.push(per_hop);
+            if self.stats.hop_s.len() < self.stats.hop_s.capacity() {
+                self.stats.hop_s.push(per_hop);
+            }
         }
         frames
     }

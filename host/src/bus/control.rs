@@ -101,6 +101,15 @@ impl Targets for &Trajectory {
     }
 }
 
+/// Appends to a record only while it has room: the records are allocated before the loop
+/// starts, and a run longer than they were sized for keeps its first stretch rather than
+/// allocating on the control loop.
+fn record<T>(v: &mut Vec<T>, x: T) {
+    if v.len() < v.capacity() {
+        v.push(x);
+    }
+}
+
 /// What to run.
 #[derive(Debug, Clone, Copy)]
 pub struct Plan<'a> {
@@ -138,7 +147,8 @@ pub struct Summary {
     pub time_at_limit_s: [f64; 3],
     /// Stopped early by the user (Ctrl-C).
     pub interrupted: bool,
-    /// Intervals between successive Sync Writes, seconds.
+    /// Intervals between successive Sync Writes, seconds (the first 10 minutes or so; the
+    /// records below are bounded the same way).
     pub periods_s: Vec<f64>,
     /// Bus time of each full cycle (Sync Write of goals, Sync Read of present positions and
     /// any health reads), seconds.
@@ -290,18 +300,20 @@ pub fn run_with(
         let goals: [Ticks; 3] = std::array::from_fn(|i| servos.joints()[i].to_ticks(o.setpoint[i]));
         let now = Instant::now();
         if let Some(prev) = last_write {
-            summary
-                .periods_s
-                .push(now.duration_since(prev).as_secs_f64());
+            record(
+                &mut summary.periods_s,
+                now.duration_since(prev).as_secs_f64(),
+            );
         }
         last_write = Some(now);
         if let Err(e) = servos.write_goals(goals, active) {
             summary.duration_s = t;
             return Err(fail(e, summary, None, servos));
         }
-        summary
-            .setpoints_deg
-            .push(o.setpoint.map(|d| f64::from(d.0)));
+        record(
+            &mut summary.setpoints_deg,
+            o.setpoint.map(|d| f64::from(d.0)),
+        );
         for i in 0..3 {
             let a = f64::from(o.setpoint[i].0);
             summary.peak_deg[i] = summary.peak_deg[i].max(a.abs());
@@ -342,7 +354,7 @@ pub fn run_with(
                 None => Ok(()),
             }
         });
-        summary.cycles_s.push(now.elapsed().as_secs_f64());
+        record(&mut summary.cycles_s, now.elapsed().as_secs_f64());
         match checked {
             Ok(()) => {}
             Err(e @ BusError::PortGone(_)) => return Err(fail(e, summary, None, servos)),
