@@ -58,7 +58,7 @@ fn a_control_cycle_does_not_allocate() {
         servos.write_goals(goals, [true; 3]).expect("sync write");
         let (p, alerts) = servos.present().expect("sync read");
         std::hint::black_box((p, alerts));
-        if k % 10 == 0 {
+        if k.is_multiple_of(10) {
             std::hint::black_box(servos.temperatures().expect("temperatures"));
         }
     };
