@@ -104,11 +104,7 @@ pub fn from_reader(mut input: impl Read + Send + 'static, rate: u32) -> Source {
     }
 }
 
-fn device_name(d: &cpal::Device) -> String {
-    d.description()
-        .map(|x| x.name().to_string())
-        .unwrap_or_else(|_| "unnamed device".into())
-}
+use super::device_name;
 
 /// The capture callback's whole work (real-time path): each frame's first channel into the
 /// ring; when the ring is full, the sample is counted as dropped. No allocation, no lock.

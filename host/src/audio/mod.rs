@@ -14,6 +14,14 @@ pub use wav::{WavInfo, WavReader};
 
 use std::path::{Path, PathBuf};
 
+/// An audio device's human-readable name (what `--audio-device` matches).
+fn device_name(d: &cpal::Device) -> String {
+    use cpal::traits::DeviceTrait;
+    d.description()
+        .map(|x| x.name().to_string())
+        .unwrap_or_else(|_| "unnamed device".into())
+}
+
 /// The sample rate every later stage works at.
 pub const MODEL_RATE_HZ: u32 = 16_000;
 

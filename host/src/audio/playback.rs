@@ -89,11 +89,7 @@ impl std::fmt::Debug for Playback {
     }
 }
 
-fn device_name(d: &cpal::Device) -> String {
-    d.description()
-        .map(|x| x.name().to_string())
-        .unwrap_or_else(|_| "unnamed device".into())
-}
+use super::device_name;
 
 /// The output device called `name` (its description or id), or the default one.
 fn pick_device(name: Option<&str>) -> Result<cpal::Device, PlaybackError> {
@@ -179,43 +175,16 @@ impl Playback {
         });
         let finished = Arc::new(AtomicBool::new(false));
         let base = Instant::now();
-        let on_error = |_e: cpal::Error| {};
+        let links = || (channels, Arc::clone(&stamp), Arc::clone(&finished), base);
         let stream = match format {
             cpal::SampleFormat::I16 => {
                 let pcm: Arc<[i16]> = samples
                     .iter()
                     .map(|s| (s * 32768.0).round().clamp(-32768.0, 32767.0) as i16)
                     .collect();
-                let mut feed = Feed::new(
-                    pcm,
-                    channels,
-                    Arc::clone(&stamp),
-                    Arc::clone(&finished),
-                    base,
-                );
-                dev.build_output_stream::<i16, _, _>(
-                    config,
-                    move |out, info| feed.fill(out, info, 0),
-                    on_error,
-                    None,
-                )
+                output_stream(&dev, config, Feed::new(pcm, links()), 0)
             }
-            _ => {
-                let pcm: Arc<[f32]> = samples.into();
-                let mut feed = Feed::new(
-                    pcm,
-                    channels,
-                    Arc::clone(&stamp),
-                    Arc::clone(&finished),
-                    base,
-                );
-                dev.build_output_stream::<f32, _, _>(
-                    config,
-                    move |out, info| feed.fill(out, info, 0.0),
-                    on_error,
-                    None,
-                )
-            }
+            _ => output_stream(&dev, config, Feed::new(samples.into(), links()), 0.0),
         }
         .map_err(|e| err(e.to_string()))?;
         stream.play().map_err(|e| err(e.to_string()))?;
@@ -265,6 +234,24 @@ impl Playback {
     }
 }
 
+/// Builds the output stream whose callback is `feed`'s.
+fn output_stream<T: cpal::SizedSample + Copy + Send + Sync + 'static>(
+    dev: &cpal::Device,
+    config: cpal::StreamConfig,
+    mut feed: Feed<T>,
+    silence: T,
+) -> Result<cpal::Stream, cpal::Error> {
+    dev.build_output_stream::<T, _, _>(
+        config,
+        move |out, info| feed.fill(out, info, silence),
+        |_e: cpal::Error| {},
+        None,
+    )
+}
+
+/// Where the callback publishes, and when time 0 was: (channels, stamp, finished, base).
+type FeedLinks = (usize, Arc<Stamp>, Arc<AtomicBool>, Instant);
+
 /// The callback's state: the clip, where it is, and the published stamp.
 struct Feed<T> {
     pcm: Arc<[T]>,
@@ -276,13 +263,7 @@ struct Feed<T> {
 }
 
 impl<T: Copy> Feed<T> {
-    fn new(
-        pcm: Arc<[T]>,
-        channels: usize,
-        stamp: Arc<Stamp>,
-        finished: Arc<AtomicBool>,
-        base: Instant,
-    ) -> Self {
+    fn new(pcm: Arc<[T]>, (channels, stamp, finished, base): FeedLinks) -> Self {
         Self {
             pcm,
             channels: channels.max(1),
@@ -361,7 +342,7 @@ mod tests {
         });
         let finished = Arc::new(AtomicBool::new(false));
         let base = Instant::now();
-        let mut feed = Feed::new(pcm, 2, Arc::clone(&stamp), Arc::clone(&finished), base);
+        let mut feed = Feed::new(pcm, (2, Arc::clone(&stamp), Arc::clone(&finished), base));
         let at = cpal::StreamInstant::from_nanos(1_000_000);
         let later = cpal::StreamInstant::from_nanos(21_000_000);
         let info = cpal::OutputCallbackInfo::new(cpal::OutputStreamTimestamp {

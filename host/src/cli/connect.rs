@@ -7,6 +7,21 @@ use nod::bus::port;
 use nod::bus::servos::Servos;
 use nod::robot::Robot;
 use nod_sim::server::{Options, Server};
+use std::path::PathBuf;
+
+/// Which robot a command drives (the options speak, listen, scan and jog share).
+#[derive(clap::Args)]
+pub struct Target {
+    /// Robot configuration (missing = the built-in default, on the simulated head).
+    #[arg(long, default_value = "robot.toml")]
+    pub robot: PathBuf,
+    /// Drive the simulated head even when a robot is configured.
+    #[arg(long)]
+    pub sim: bool,
+    /// Serial port, overriding robot.toml's bus.port ("auto" finds a U2D2 / FTDI adapter).
+    #[arg(long)]
+    pub port: Option<String>,
+}
 
 /// An open bus, with the simulator serving it when simulated.
 pub struct Connection {

@@ -2,14 +2,13 @@
 //! within its limits and speeds, and prints where it is — for finding each joint's zero,
 //! direction and limits. The other joints hold where they are; torque stays on.
 
-use super::connect::connect;
+use super::connect::{Target, connect};
 use anyhow::{Result, bail};
 use nod::robot::Robot;
 use nod_core::Axis;
 use nod_core::shaper::{Idle, Shaper};
 use nod_core::units::Degrees;
 use nod_sim::server::{Clock, Options};
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// Arguments of `nod jog`.
@@ -23,20 +22,13 @@ pub struct Args {
     /// Move by this many degrees from where the joint is.
     #[arg(long, allow_hyphen_values = true)]
     step: Option<f32>,
-    /// Robot configuration (missing = the built-in default, on the simulated head).
-    #[arg(long, default_value = "robot.toml")]
-    robot: PathBuf,
-    /// Serial port, overriding robot.toml's bus.port.
-    #[arg(long)]
-    port: Option<String>,
-    /// Jog the simulated head.
-    #[arg(long)]
-    sim: bool,
+    #[command(flatten)]
+    target: Target,
 }
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let robot = Robot::load(Some(&args.robot))?;
+    let robot = Robot::load(Some(&args.target.robot))?;
     let Some(axis) = Axis::ALL.into_iter().find(|a| a.name() == args.joint) else {
         bail!("unknown joint `{}`: pitch, yaw or roll", args.joint);
     };
@@ -48,7 +40,12 @@ pub fn run(args: &Args) -> Result<()> {
         },
         ..Options::default()
     };
-    let mut c = connect(&robot, args.port.as_deref(), args.sim, options)?;
+    let mut c = connect(
+        &robot,
+        args.target.port.as_deref(),
+        args.target.sim,
+        options,
+    )?;
     c.servos.check_models()?;
     let (present, _) = c.servos.present()?;
     let joints = robot.shaper.joints;

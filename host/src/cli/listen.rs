@@ -3,7 +3,7 @@
 //! features allow. `--stdin` / `--input` take raw signed 16-bit little-endian mono PCM, so a
 //! robot's text-to-speech can play its audio and pipe the same samples to nod.
 
-use super::connect::connect;
+use super::connect::{Target, connect};
 use super::predict::load_model;
 use anyhow::{Context, Result, bail};
 use nod::audio::capture::{from_reader, microphone};
@@ -31,15 +31,8 @@ pub struct Args {
     /// Sample rate of the raw PCM, Hz.
     #[arg(long, default_value_t = 16_000)]
     rate: u32,
-    /// Robot configuration (missing = the built-in default, on the simulated head).
-    #[arg(long, default_value = "robot.toml")]
-    robot: PathBuf,
-    /// Drive the simulated head even when a robot is configured.
-    #[arg(long)]
-    sim: bool,
-    /// Serial port, overriding robot.toml's bus.port.
-    #[arg(long)]
-    port: Option<String>,
+    #[command(flatten)]
+    target: Target,
     /// Model file (default: the bundled model).
     #[arg(long)]
     model: Option<PathBuf>,
@@ -53,12 +46,17 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let robot = Robot::load(Some(&args.robot))?;
+    let robot = Robot::load(Some(&args.target.robot))?;
     let model = load_model(args.model.as_deref())?;
     if !(8_000..=192_000).contains(&args.rate) {
         bail!("--rate must be 8000..=192000 Hz, not {}", args.rate);
     }
-    let mut c = connect(&robot, args.port.as_deref(), args.sim, Options::default())?;
+    let mut c = connect(
+        &robot,
+        args.target.port.as_deref(),
+        args.target.sim,
+        Options::default(),
+    )?;
     c.servos.check_models()?;
     let source = if args.stdin {
         from_reader(std::io::stdin(), args.rate)

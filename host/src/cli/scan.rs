@@ -1,25 +1,17 @@
 //! `nod scan [--port P] [--sim] [--all-rates]`: which servos answer, at which baud rate —
 //! a broadcast ping (every ID at once) at each common rate.
 
-use super::connect::{connect, wants_sim};
+use super::connect::{Target, connect, wants_sim};
 use anyhow::Result;
 use nod::robot::Robot;
 use nod_core::servo::Model;
 use nod_sim::server::Options;
-use std::path::PathBuf;
 
 /// Arguments of `nod scan`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Serial port (default: robot.toml's bus.port; "auto" finds a U2D2 / FTDI adapter).
-    #[arg(long)]
-    port: Option<String>,
-    /// Robot configuration (for its port; missing = the simulated head).
-    #[arg(long, default_value = "robot.toml")]
-    robot: PathBuf,
-    /// Scan the simulated head.
-    #[arg(long)]
-    sim: bool,
+    #[command(flatten)]
+    target: Target,
     /// Keep scanning the other rates after one has answered.
     #[arg(long)]
     all_rates: bool,
@@ -32,9 +24,14 @@ const RATES: [u32; 8] = [
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let robot = Robot::load(Some(&args.robot))?;
-    let mut c = connect(&robot, args.port.as_deref(), args.sim, Options::default())?;
-    if wants_sim(&robot, args.sim) {
+    let robot = Robot::load(Some(&args.target.robot))?;
+    let mut c = connect(
+        &robot,
+        args.target.port.as_deref(),
+        args.target.sim,
+        Options::default(),
+    )?;
+    if wants_sim(&robot, args.target.sim) {
         eprintln!("nod scan: the simulated head (a pty ignores the baud rate)");
     }
     let mut found_any = false;

@@ -2,6 +2,7 @@
 //! head out. Features → network → shaper → bus, on the simulated head when no robot is
 //! configured (or with `--sim`), on the robot's servos otherwise.
 
+use super::connect::Target;
 use super::limits::read_trajectory;
 use super::render::render;
 use super::sim::world_for;
@@ -26,15 +27,8 @@ use std::sync::{Arc, Mutex};
 pub struct Args {
     /// Speech (WAV). Default: the bundled sample.
     input: Option<PathBuf>,
-    /// Robot configuration (missing = the built-in default, on the simulated head).
-    #[arg(long, default_value = "robot.toml")]
-    robot: PathBuf,
-    /// Drive the simulated head even when a robot is configured.
-    #[arg(long)]
-    sim: bool,
-    /// Serial port, overriding robot.toml's bus.port.
-    #[arg(long)]
-    port: Option<String>,
+    #[command(flatten)]
+    target: Target,
     /// Model file (default: the bundled model).
     #[arg(long)]
     model: Option<PathBuf>,
@@ -132,8 +126,8 @@ fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
 
 /// Runs the command.
 pub fn run_cmd(args: &Args) -> Result<()> {
-    let robot = Robot::load(Some(&args.robot))?;
-    let use_sim = args.sim || robot.source.is_none();
+    let robot = Robot::load(Some(&args.target.robot))?;
+    let use_sim = args.target.sim || robot.source.is_none();
     if !use_sim && (args.render.is_some() || args.telemetry.is_some() || args.lockstep) {
         bail!("--render, --telemetry and --lockstep need the simulated head: add --sim");
     }
@@ -163,7 +157,7 @@ pub fn run_cmd(args: &Args) -> Result<()> {
         .context("installing the Ctrl-C handler")?;
 
     if !use_sim {
-        let path = port::resolve(args.port.as_deref().unwrap_or(&robot.bus.port))?;
+        let path = port::resolve(args.target.port.as_deref().unwrap_or(&robot.bus.port))?;
         let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
         servos.check_models()?;
         let audio = start_audio(args, &input, &mut plan)?;
