@@ -82,7 +82,7 @@ fn a_live_audio_hop_does_not_allocate() {
         .flat_map(i16::to_le_bytes)
         .collect();
     let model = Model::from_json(
-        include_str!("../assets/model/nod-default.json"),
+        include_str!("../assets/model/nod-live.json"),
         Path::new("bundled"),
     )
     .expect("model");

@@ -31,7 +31,7 @@ fn main() {
     let speech: Vec<i16> = one.iter().copied().cycle().take(60 * 16_000).collect();
     let bytes: Vec<u8> = speech.iter().flat_map(|s| s.to_le_bytes()).collect();
     let model = Model::from_json(
-        include_str!("../../assets/model/nod-default.json"),
+        include_str!("../../assets/model/nod-live.json"),
         Path::new("bundled"),
     )
     .expect("model");

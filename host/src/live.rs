@@ -10,9 +10,10 @@ use crate::model::Model;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-/// Frames of the causal moving average on the network's output: 11 frames (50 ms of delay),
-/// half the centred window files get, because live audio has no future to look at.
-pub const LIVE_SMOOTHING_FRAMES: usize = 11;
+/// Frames of the causal moving average on the network's output: 5 frames (20 ms of group
+/// delay). Files get a centred 21-frame window; live audio has no future to look at, and every
+/// frame of smoothing here is latency.
+pub const LIVE_SMOOTHING_FRAMES: usize = 5;
 
 /// Why the live pipeline could not start.
 #[derive(Debug, thiserror::Error)]

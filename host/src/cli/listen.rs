@@ -4,7 +4,7 @@
 //! robot's text-to-speech can play its audio and pipe the same samples to nod.
 
 use super::connect::{Target, connect};
-use super::predict::load_model;
+use super::predict::load_live_model;
 use anyhow::{Context, Result, bail};
 use nod::audio::capture::{from_reader, microphone};
 use nod::bus::control::{Plan, WallClock, run_with};
@@ -33,7 +33,7 @@ pub struct Args {
     rate: u32,
     #[command(flatten)]
     target: Target,
-    /// Model file (default: the bundled model).
+    /// Model file (default: the bundled low-latency model, 3 frames of feature lookahead).
     #[arg(long)]
     model: Option<PathBuf>,
     /// Stop after this many seconds (default: at the end of the input, or Ctrl-C).
@@ -47,7 +47,7 @@ pub struct Args {
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let robot = Robot::load(Some(&args.target.robot))?;
-    let model = load_model(args.model.as_deref())?;
+    let model = load_live_model(args.model.as_deref())?;
     if !(8_000..=192_000).contains(&args.rate) {
         bail!("--rate must be 8000..=192000 Hz, not {}", args.rate);
     }

@@ -26,6 +26,17 @@ pub struct Args {
     unsmoothed: bool,
 }
 
+/// The bundled low-latency model for live audio (`nod train --low-latency`, README).
+const LIVE_MODEL: &str = include_str!("../../../assets/model/nod-live.json");
+
+/// The model at `path`, or the bundled low-latency one (for `nod listen`).
+pub fn load_live_model(path: Option<&Path>) -> Result<Model> {
+    Ok(match path {
+        Some(p) => Model::load(p)?,
+        None => Model::from_json(LIVE_MODEL, Path::new("(bundled low-latency model)"))?,
+    })
+}
+
 /// The model at `path`, or the bundled one.
 pub fn load_model(path: Option<&Path>) -> Result<Model> {
     Ok(match path {

@@ -35,12 +35,19 @@ pub struct Args {
     /// Keep each clip's mean pose (by default it is removed).
     #[arg(long)]
     keep_mean: bool,
+    /// Train on the low-latency features (3 frames of lookahead instead of 19), for
+    /// `nod listen`.
+    #[arg(long)]
+    low_latency: bool,
 }
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let mut opts = LoadOptions::default();
     opts.remove_mean = !args.keep_mean;
+    if args.low_latency {
+        opts.features = nod::features::FeatureConfig::low_latency();
+    }
     let corpus = corpus::load(&args.corpus, &opts)?;
     let clips: Vec<&Clip> = corpus
         .clips

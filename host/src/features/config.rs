@@ -53,6 +53,21 @@ impl Default for FeatureConfig {
     }
 }
 
+impl FeatureConfig {
+    /// The low-latency front end for live audio: no MFCC smoothing, a one-frame delta window,
+    /// a one-frame Viterbi lag and log F0 held (not bridged) through unvoiced gaps — 3 frames
+    /// of lookahead instead of 19. A model must be trained on it (`nod train --low-latency`).
+    pub fn low_latency() -> Self {
+        Self {
+            mfcc_smoothing_half_width: 0,
+            delta_window: 1,
+            viterbi_lag_frames: 1,
+            f0_bridge_frames: 0,
+            ..Self::default()
+        }
+    }
+}
+
 /// A setting out of its allowed range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("feature setting `{key}` = {value} is outside {allowed}")]
@@ -147,6 +162,14 @@ impl FeatureConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_low_latency_preset_is_valid_and_looks_three_frames_ahead() {
+        let c = FeatureConfig::low_latency();
+        assert!(c.validate().is_ok());
+        assert_eq!(c.lookahead_frames(), 3);
+        assert_eq!(FeatureConfig::default().lookahead_frames(), 19);
+    }
 
     #[test]
     fn default_is_valid() {
