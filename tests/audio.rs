@@ -171,6 +171,10 @@ pcm.discard {{
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("the microphone → the simulated head"), "{err}");
+    assert!(
+        err.contains("(3 frames of feature lookahead)"),
+        "the low-latency model: {err}"
+    );
 
     let mut child = Command::new(env!("CARGO_BIN_EXE_nod"))
         .current_dir(dir.path())

@@ -45,6 +45,14 @@ struct Stamp {
 }
 
 impl Stamp {
+    fn new() -> Self {
+        Self {
+            seq: AtomicU64::new(0),
+            frame: AtomicU64::new(0),
+            heard_ns: AtomicU64::new(0),
+        }
+    }
+
     fn publish(&self, frame: u64, heard_ns: u64) {
         self.seq.fetch_add(1, Ordering::AcqRel);
         self.frame.store(frame, Ordering::Release);
@@ -168,11 +176,7 @@ impl Playback {
         let format = supported.sample_format();
         let config = supported.config();
         let frames = samples.len() as u64;
-        let stamp = Arc::new(Stamp {
-            seq: AtomicU64::new(0),
-            frame: AtomicU64::new(0),
-            heard_ns: AtomicU64::new(0),
-        });
+        let stamp = Arc::new(Stamp::new());
         let finished = Arc::new(AtomicBool::new(false));
         let base = Instant::now();
         let links = || (channels, Arc::clone(&stamp), Arc::clone(&finished), base);
@@ -335,11 +339,7 @@ mod tests {
     #[test]
     fn the_playback_callback_neither_allocates_nor_blocks_and_publishes_its_clock() {
         let pcm: Arc<[i16]> = (0..1000).map(|i| i as i16).collect();
-        let stamp = Arc::new(Stamp {
-            seq: AtomicU64::new(0),
-            frame: AtomicU64::new(0),
-            heard_ns: AtomicU64::new(0),
-        });
+        let stamp = Arc::new(Stamp::new());
         let finished = Arc::new(AtomicBool::new(false));
         let base = Instant::now();
         let mut feed = Feed::new(pcm, (2, Arc::clone(&stamp), Arc::clone(&finished), base));

@@ -89,7 +89,7 @@ pub fn run(args: &Args) -> Result<()> {
         });
     }
     eprintln!(
-        "nod listen: {} → {}; Ctrl-C to stop",
+        "nod listen: {} → {} ({} frames of feature lookahead); Ctrl-C to stop",
         if args.stdin {
             "standard input".to_string()
         } else if let Some(p) = &args.input {
@@ -101,7 +101,8 @@ pub fn run(args: &Args) -> Result<()> {
             "the simulated head"
         } else {
             c.path.as_str()
-        }
+        },
+        model.features.lookahead_frames()
     );
     let result = run_with(
         &mut c.servos,
