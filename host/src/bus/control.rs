@@ -271,7 +271,7 @@ pub fn run_with(
     summary.start_s = t0;
     shaper.start(0.0, to_degrees(servos, present));
     let tail = 2.0 * f64::from(plan.shaper.ease_s) + 2.0;
-    // Records for up to 10 minutes are allocated up front; longer runs grow them rarely.
+    // Records for up to 10 minutes are allocated up front; a longer run keeps its start.
     let expected = ((targets.end_s().min(600.0) + tail) / dt) as usize + 16;
     summary.periods_s.reserve(expected);
     summary.setpoints_deg.reserve(expected);
