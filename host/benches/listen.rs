@@ -39,7 +39,7 @@ fn main() {
     let source = from_reader(std::io::Cursor::new(bytes), 16_000);
     // Let the reader thread fill the ring first: the pipeline, not the pipe, is measured.
     std::thread::sleep(std::time::Duration::from_millis(300));
-    let mut live = LiveTargets::new(source, &model, false).expect("pipeline");
+    let mut live = LiveTargets::new(source, &model, true).expect("pipeline");
     let mut hops = Vec::with_capacity(6000);
     for k in 1..=6000 {
         let t = k as f64 * 0.01;
@@ -77,9 +77,25 @@ fn main() {
     let smoothing_ms = (LIVE_SMOOTHING_FRAMES as f64 - 1.0) / 2.0 * 10.0;
     let tick_ms = 5.0; // a 100 Hz loop takes a released frame 5 ms later on average
     let hop_ms = percentile(&mut hops, 50.0) / 1000.0;
+    // Shaping delay on these very targets, with the default robot.toml (cross-correlation).
+    let preds = &live.stats.predictions;
+    let traj = nod::motion::Trajectory {
+        time_s: preds.iter().map(|(k, _)| nod::features::frame_time_s(*k)).collect(),
+        angles: preds.iter().map(|(_, a)| *a).collect(),
+        speech: vec![true; preds.len()],
+    };
+    let robot = nod::robot::Robot::load(None).expect("robot");
+    let shaped = nod::motion::shape(&traj, &robot.shaper, robot.shaper.neutral.map(|d| d.0));
+    let shaping: Vec<f64> = nod::motion::report(&traj, &shaped)
+        .iter()
+        .map(|r| r.delay_ms.unwrap_or(f64::NAN))
+        .collect();
     println!(
-        "listen/latency_budget: features release {release_ms:.1} ms after the frame centre ({} frames of lookahead) + output smoothing {smoothing_ms:.1} ms + loop tick {tick_ms:.1} ms (mean) + processing {hop_ms:.3} ms = {:.1} ms before shaping and bus",
+        "listen/latency_budget: features release {release_ms:.1} ms after the frame centre ({} frames of lookahead) + output smoothing {smoothing_ms:.1} ms + loop tick {tick_ms:.1} ms (mean) + processing {hop_ms:.3} ms = {:.1} ms before shaping and bus; shaping delay on these targets pitch {:.1} / yaw {:.1} / roll {:.1} ms",
         stream.lookahead_frames(),
-        release_ms + smoothing_ms + tick_ms + hop_ms
+        release_ms + smoothing_ms + tick_ms + hop_ms,
+        shaping[0],
+        shaping[1],
+        shaping[2]
     );
 }
