@@ -41,6 +41,9 @@ pub struct Args {
     /// Store the table (means per method) in the --model file's `evaluation` field.
     #[arg(long, requires = "model")]
     record: bool,
+    /// With --train / --folds: train on the low-latency features (`nod train --low-latency`).
+    #[arg(long, conflicts_with = "model")]
+    low_latency: bool,
 }
 
 /// Runs the command.
@@ -48,14 +51,20 @@ pub fn run(args: &Args) -> Result<()> {
     if args.model.is_some() && args.folds.is_some() {
         bail!("--model cannot be combined with --folds (every fold trains its own network)");
     }
-    let mut opts = LoadOptions::default();
-    opts.remove_mean = !args.keep_mean;
-    let corpus = corpus::load(&args.corpus, &opts)?;
     let model = if args.train || args.folds.is_some() {
         None
     } else {
         Some(load_model(args.model.as_deref())?)
     };
+    let mut opts = LoadOptions::default();
+    opts.remove_mean = !args.keep_mean;
+    // A model is evaluated on the features it was trained on.
+    if let Some(m) = &model {
+        opts.features = m.features.clone();
+    } else if args.low_latency {
+        opts.features = nod::features::FeatureConfig::low_latency();
+    }
+    let corpus = corpus::load(&args.corpus, &opts)?;
     let mut training = TrainConfig::default();
     training.epochs = args.epochs;
     training.seed = args.seed;
