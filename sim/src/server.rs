@@ -158,7 +158,7 @@ impl Server {
     }
 
     /// When each packet that wrote a Goal Position was taken off the wire, in order (for
-    /// measuring audio-to-motion sync).
+    /// measuring audio-to-motion sync); the first 65 536 of them.
     pub fn goal_arrivals(&self) -> Vec<Instant> {
         self.arrivals
             .lock()
@@ -235,10 +235,12 @@ fn serve(
                 let goals = w.bus().goal_packets;
                 w.receive(byte, &mut out);
                 if w.bus().goal_packets != goals {
-                    arrivals
-                        .lock()
-                        .unwrap_or_else(PoisonError::into_inner)
-                        .push(Instant::now());
+                    // Bounded: a long session keeps its first ~11 minutes at 100 Hz.
+                    let mut a = arrivals.lock().unwrap_or_else(PoisonError::into_inner);
+                    if a.len() < a.capacity() {
+                        a.push(Instant::now());
+                    }
+                    drop(a);
                     // Lockstep time moves right after the goal packet, before what follows.
                     if let Clock::Lockstep { period_s } = options.clock {
                         w.advance(period_s);
