@@ -80,7 +80,10 @@ fn main() {
     // Shaping delay on these very targets, with the default robot.toml (cross-correlation).
     let preds = &live.stats.predictions;
     let traj = nod::motion::Trajectory {
-        time_s: preds.iter().map(|(k, _)| nod::features::frame_time_s(*k)).collect(),
+        time_s: preds
+            .iter()
+            .map(|(k, _)| nod::features::frame_time_s(*k))
+            .collect(),
         angles: preds.iter().map(|(_, a)| *a).collect(),
         speech: vec![true; preds.len()],
     };

@@ -208,7 +208,14 @@ fn serve(
         Clock::Lockstep { .. } => Duration::from_millis(20),
     };
     let mut wire = Wire::new(options.faults.clone());
-    lock(world).schedule(&options.faults.events);
+    {
+        let mut w = lock(world);
+        w.schedule(&options.faults.events);
+        if options.telemetry.is_none() {
+            // Nobody takes the samples: do not keep them.
+            w.set_telemetry_period(0.0);
+        }
+    }
     let mut stats = Stats::default();
     let (mut buf, mut out) = ([0u8; 4096], Vec::with_capacity(4096));
     let start = Instant::now();
