@@ -296,15 +296,23 @@ impl<T: Copy> Feed<T> {
     }
 }
 
+/// If the device has not called back by then, the clock runs on the wall clock instead of
+/// waiting forever (a stalled device must not freeze the head mid-motion).
+const FIRST_CALLBACK_WAIT: Duration = Duration::from_secs(2);
+
 /// The control loop's clock from a playing clip: loop time = seconds of the clip heard.
 pub struct PlaybackClock<'a> {
     playback: &'a Playback,
+    created: Instant,
 }
 
 impl<'a> PlaybackClock<'a> {
     /// Follows `playback`.
     pub fn new(playback: &'a Playback) -> Self {
-        Self { playback }
+        Self {
+            playback,
+            created: Instant::now(),
+        }
     }
 }
 
@@ -317,10 +325,15 @@ impl crate::bus::control::Clock for PlaybackClock<'_> {
     }
 
     fn wait_until(&mut self, t_s: f64) {
-        // Before the first callback there is no mapping yet: wait for it.
+        // Before the first callback there is no mapping yet: wait for it, for a while.
         let deadline = loop {
             match self.playback.instant_of(t_s) {
                 Some(i) => break i,
+                None if self.created.elapsed() > FIRST_CALLBACK_WAIT => {
+                    break self.created
+                        + FIRST_CALLBACK_WAIT
+                        + Duration::from_secs_f64(t_s.max(0.0));
+                }
                 None => std::thread::sleep(Duration::from_millis(1)),
             }
         };
