@@ -7,6 +7,16 @@ mod support;
 use std::path::Path;
 use std::process::{Command, Output};
 
+/// These tests run one at a time: the paced one measures timing, and the others (an unpaced
+/// device floods samples as fast as the CPU allows) would disturb it on a 2-core machine.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// Runs `nod ARGS` with only the ALSA configuration `conf`.
 fn nod_with_alsa(conf: &Path, dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_nod"))
@@ -41,6 +51,7 @@ pcm.discard {{
 
 #[test]
 fn speak_plays_the_speech_bit_exactly_while_the_head_moves() {
+    let _one = serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let wav = dir.path().join("played.wav");
     let conf = dir.path().join("asound.conf");
@@ -79,6 +90,7 @@ fn speak_plays_the_speech_bit_exactly_while_the_head_moves() {
 
 #[test]
 fn no_audio_device_is_a_clear_error_and_no_audio_runs_silently() {
+    let _one = serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let conf = dir.path().join("asound.conf");
     // A configuration with no PCM devices at all: like a machine without a sound card.
@@ -97,6 +109,7 @@ fn no_audio_device_is_a_clear_error_and_no_audio_runs_silently() {
 
 #[test]
 fn an_unknown_audio_device_names_the_ones_there_are() {
+    let _one = serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let wav = dir.path().join("played.wav");
     let conf = dir.path().join("asound.conf");
@@ -133,6 +146,7 @@ fn read_targets(path: &Path) -> Vec<String> {
 /// on standard input: the live pipeline predicts the same targets, frame for frame.
 #[test]
 fn listen_from_a_captured_file_and_from_stdin_agree_frame_for_frame() {
+    let _one = serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let raw = dir.path().join("speech.raw");
     std::fs::write(&raw, sample_raw(2.0)).expect("raw");
@@ -227,6 +241,7 @@ pcm.discard {{
 
 #[test]
 fn listen_without_a_microphone_is_a_clear_error() {
+    let _one = serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let conf = dir.path().join("asound.conf");
     std::fs::write(&conf, "# nothing\n").expect("conf");
@@ -263,14 +278,26 @@ impl Jack {
             .stderr(std::process::Stdio::null())
             .spawn()
             .expect("jackd (scripts/setup installs jackd2)");
-        std::thread::sleep(std::time::Duration::from_millis(700));
+        // Ready when jack_wait (from jackd2) can reach it: a fixed sleep races a busy machine.
+        let ready = Command::new("jack_wait")
+            .args(["-s", &name, "-w", "-t", "20"])
+            .output()
+            .expect("jack_wait (scripts/setup installs jackd2)");
+        assert!(
+            String::from_utf8_lossy(&ready.stdout).contains("available"),
+            "JACK server {name} did not come up: {}",
+            String::from_utf8_lossy(&ready.stdout)
+        );
         Jack { child, name }
     }
 }
 
 impl Drop for Jack {
     fn drop(&mut self) {
-        let _ = self.child.kill();
+        // SIGTERM lets jackd remove its sockets from /dev/shm.
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
         let _ = self.child.wait();
     }
 }
@@ -324,6 +351,7 @@ fn paced_offset_ms(jack: &Jack, dir: &Path, lead_ms: &str) -> f64 {
 /// audio is heard — and exactly `--lead-ms` earlier when asked to lead.
 #[test]
 fn on_a_paced_device_goals_reach_the_servos_with_the_sound_and_lead_by_the_lead() {
+    let _one = serial();
     let jack = Jack::start("sync");
     let dir = tempfile::tempdir().expect("tempdir");
     let with = paced_offset_ms(&jack, dir.path(), "0");
