@@ -132,6 +132,22 @@ pub struct Plan<'a> {
     pub watchdog_ms: u32,
 }
 
+impl<'a> Plan<'a> {
+    /// The plan `robot.toml` describes for `trajectory`: its shaper, torque handling and Bus
+    /// Watchdog; current and temperature at 10 Hz; no lead.
+    pub fn for_robot(robot: &crate::robot::Robot, trajectory: &'a Trajectory) -> Self {
+        Self {
+            trajectory,
+            shaper: robot.shaper,
+            at_end: robot.bus.at_end,
+            on_fault: robot.bus.on_fault,
+            health_every: (robot.shaper.control_rate_hz / 10.0).round().max(1.0) as u32,
+            lead_s: 0.0,
+            watchdog_ms: robot.bus.watchdog_ms,
+        }
+    }
+}
+
 /// What happened, for the summary line and the tests.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Summary {

@@ -68,15 +68,7 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let mut live = LiveTargets::new(source, &model, args.targets_out.is_some())?;
     let empty = Trajectory::default();
-    let plan = Plan {
-        trajectory: &empty,
-        shaper: robot.shaper,
-        at_end: robot.bus.at_end,
-        on_fault: robot.bus.on_fault,
-        health_every: (robot.shaper.control_rate_hz / 10.0).round().max(1.0) as u32,
-        lead_s: 0.0,
-        watchdog_ms: robot.bus.watchdog_ms,
-    };
+    let plan = Plan::for_robot(&robot, &empty);
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))

@@ -141,15 +141,7 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     if !(-1000.0..=1000.0).contains(&args.lead_ms) {
         bail!("--lead-ms must be within ±1000 ms, not {}", args.lead_ms);
     }
-    let mut plan = Plan {
-        trajectory: &trajectory,
-        shaper: robot.shaper,
-        at_end: robot.bus.at_end,
-        on_fault: robot.bus.on_fault,
-        health_every: (robot.shaper.control_rate_hz / 10.0).round().max(1.0) as u32,
-        lead_s: 0.0,
-        watchdog_ms: robot.bus.watchdog_ms,
-    };
+    let mut plan = Plan::for_robot(&robot, &trajectory);
     let period_s = 1.0 / f64::from(robot.shaper.control_rate_hz);
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
