@@ -8,7 +8,6 @@ use dynamixel2::instructions::SyncWriteData;
 use dynamixel2::instructions::instruction_id::{PING, READ, WRITE};
 use nod_core::Axis;
 use nod_core::joint::Joint;
-use nod_core::servo::Model;
 use nod_core::units::Ticks;
 
 /// Control-table addresses used by the host (X series).
@@ -129,17 +128,6 @@ pub fn hardware_error_names(status: u8) -> String {
     } else {
         set.join(", ")
     }
-}
-
-/// Slow-rate health of one servo.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Health {
-    /// Present Current (or Load) raw value.
-    pub current_raw: i16,
-    /// Present Temperature, °C.
-    pub temperature_c: u8,
-    /// Hardware Error Status.
-    pub hardware_error: u8,
 }
 
 /// Counters for the summary.
@@ -312,11 +300,6 @@ impl Servos {
             }
         }
         Ok(None)
-    }
-
-    /// The model of joint `i`.
-    pub fn model(&self, i: usize) -> Model {
-        self.joints[i].model
     }
 
     /// Direct access for `scan` and `config apply`.
