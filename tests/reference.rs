@@ -118,3 +118,33 @@ fn pitch_agrees_with_praat() {
     assert!(voicing >= 0.92, "{voicing}");
     assert!(gpe <= 0.02, "{gpe}");
 }
+
+/// The prosody filter bank against an independent numpy implementation of its documentation
+/// (`tests/fixtures/prosody/make_prosody_fixture.py`), on a synthetic track with phrases,
+/// pauses, unvoiced stretches and a gain step.
+#[test]
+fn the_prosody_bank_matches_its_numpy_reference() {
+    let text = std::fs::read_to_string(root().join("tests/fixtures/prosody/prosody_cases.json"))
+        .expect("fixture");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let list = |k: &str| -> Vec<f64> {
+        v[k].as_array()
+            .expect(k)
+            .iter()
+            .map(|x| x.as_f64().expect("number"))
+            .collect()
+    };
+    let (energy, f0) = (list("log_energy"), list("f0_hz"));
+    let expected = v["expected"].as_array().expect("expected");
+    let mut bank = nod::features::prosody::ProsodyBank::new(120.0);
+    for (k, (e, f)) in energy.iter().zip(&f0).enumerate() {
+        let decision = (*f > 0.0).then_some(*f as f32);
+        let got = bank.push(*e as f32, decision);
+        for (j, want) in expected[k].as_array().expect("row").iter().enumerate() {
+            let want = want.as_f64().expect("number");
+            let err = (f64::from(got[j]) - want).abs() / want.abs().max(1.0);
+            assert!(err < 1e-4, "frame {k}, feature {j}: {} vs {want}", got[j]);
+        }
+    }
+    assert_eq!((energy.len(), expected.len()), (400, 400));
+}

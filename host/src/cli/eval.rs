@@ -1,5 +1,6 @@
 //! `nod eval --corpus DIR [--model M | --train] [--folds K] [--json OUT] [--plot DIR]`.
 
+use super::feature_set::FeatureSet;
 use super::output::Output;
 use super::predict::load_model;
 use anyhow::{Result, bail};
@@ -42,8 +43,12 @@ pub struct Args {
     #[arg(long, requires = "model")]
     record: bool,
     /// With --train / --folds: train on the low-latency features (`nod train --low-latency`).
-    #[arg(long, conflicts_with = "model")]
+    #[arg(long, conflicts_with_all = ["model", "features"])]
     low_latency: bool,
+    /// With --train / --folds: the front end to train on (standard, low-latency, prosody,
+    /// prosody-live).
+    #[arg(long, value_enum, default_value_t = FeatureSet::Standard, conflicts_with = "model")]
+    features: FeatureSet,
 }
 
 /// Runs the command.
@@ -61,8 +66,8 @@ pub fn run(args: &Args) -> Result<()> {
     // A model is evaluated on the features it was trained on.
     if let Some(m) = &model {
         opts.features = m.features.clone();
-    } else if args.low_latency {
-        opts.features = nod::features::FeatureConfig::low_latency();
+    } else {
+        opts.features = args.features.or_low_latency(args.low_latency).config();
     }
     let corpus = corpus::load(&args.corpus, &opts)?;
     let mut training = TrainConfig::default();

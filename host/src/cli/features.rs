@@ -1,9 +1,10 @@
 //! `nod features IN.wav [-o OUT.csv] [--raw]`.
 
+use super::feature_set::FeatureSet;
 use super::output::Output;
 use anyhow::{Context, Result};
 use nod::audio::SpeechFile;
-use nod::features::{FeatureConfig, FeatureStream, Frame, feature_names};
+use nod::features::{FeatureStream, Frame, FrontEnd, feature_names};
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -20,16 +21,20 @@ pub struct Args {
     /// instead of the 42 model features.
     #[arg(long)]
     raw: bool,
+    /// Front end: standard, low-latency, prosody (the filter bank, 100 ms lookahead) or
+    /// prosody-live (the filter bank for `nod listen`).
+    #[arg(long, value_enum, default_value_t = FeatureSet::Standard)]
+    features: FeatureSet,
 }
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let started = Instant::now();
     let mut file = SpeechFile::open(&args.input)?;
-    let mut stream = FeatureStream::new(&FeatureConfig::default())?;
+    let mut stream = FeatureStream::new(&args.features.config())?;
     let mut out = Output::create(args.output.as_deref())?;
     let w = out.writer();
-    write_header(w, args.raw)?;
+    write_header(w, args.raw, args.features)?;
     let mut chunk = Vec::new();
     let (mut frames, mut voiced) = (0u64, 0u64);
     let mut emit = |stream: &mut FeatureStream, w: &mut dyn Write| -> Result<()> {
@@ -66,7 +71,7 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-fn write_header(w: &mut dyn Write, raw: bool) -> Result<()> {
+fn write_header(w: &mut dyn Write, raw: bool, set: FeatureSet) -> Result<()> {
     if raw {
         write!(w, "time_s")?;
         for i in 1..=12 {
@@ -75,7 +80,11 @@ fn write_header(w: &mut dyn Write, raw: bool) -> Result<()> {
         writeln!(w, ",log_energy,f0_hz,voiced")?;
     } else {
         write!(w, "time_s")?;
-        for name in feature_names() {
+        let names: Vec<String> = match set.config().front_end {
+            FrontEnd::Paper => feature_names().to_vec(),
+            FrontEnd::Prosody => nod::features::prosody::feature_names().collect(),
+        };
+        for name in names {
             write!(w, ",{name}")?;
         }
         writeln!(w)?;

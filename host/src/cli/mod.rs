@@ -3,6 +3,7 @@
 mod config;
 mod connect;
 mod eval;
+mod feature_set;
 mod features;
 mod jog;
 mod limits;

@@ -1,5 +1,6 @@
 //! `nod train --corpus DIR [-o MODEL] [--epochs N] [--seed S] [--paper] [--hidden H]`.
 
+use super::feature_set::FeatureSet;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use nod::corpus::{self, Clip, LoadOptions, Split};
@@ -37,17 +38,19 @@ pub struct Args {
     keep_mean: bool,
     /// Train on the low-latency features (3 frames of lookahead instead of 19), for
     /// `nod listen`.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "features")]
     low_latency: bool,
+    /// Front end: standard, low-latency, prosody (the filter bank, 100 ms lookahead) or
+    /// prosody-live (the filter bank for `nod listen`).
+    #[arg(long, value_enum, default_value_t = FeatureSet::Standard)]
+    features: FeatureSet,
 }
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let mut opts = LoadOptions::default();
     opts.remove_mean = !args.keep_mean;
-    if args.low_latency {
-        opts.features = nod::features::FeatureConfig::low_latency();
-    }
+    opts.features = args.features.or_low_latency(args.low_latency).config();
     let corpus = corpus::load(&args.corpus, &opts)?;
     let clips: Vec<&Clip> = corpus
         .clips

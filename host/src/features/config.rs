@@ -31,6 +31,25 @@ pub struct FeatureConfig {
     pub octave_jump_cost: f32,
     /// Viterbi cost of a voiced/unvoiced transition.
     pub voiced_unvoiced_cost: f32,
+    /// What the model sees: the paper's 42 features, or nod's prosody filter bank.
+    #[serde(default)]
+    pub front_end: FrontEnd,
+    /// Prosody front end only: frames of the bank's output a frame's features look ahead (its
+    /// features are the bank's output that many frames later).
+    #[serde(default)]
+    pub prosody_lookahead_frames: usize,
+}
+
+/// The model's inputs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrontEnd {
+    /// The paper's: 14 statics (smoothed c1..c12, log energy, log F0), deltas, delta-deltas.
+    #[default]
+    Paper,
+    /// nod's causal prosody filter bank (see [`super::prosody`]): 6 loudness, voicing and
+    /// intonation signals, each through 7 exponential moving averages.
+    Prosody,
 }
 
 impl Default for FeatureConfig {
@@ -49,6 +68,8 @@ impl Default for FeatureConfig {
             octave_cost: 0.01,
             octave_jump_cost: 0.35,
             voiced_unvoiced_cost: 0.14,
+            front_end: FrontEnd::Paper,
+            prosody_lookahead_frames: 0,
         }
     }
 }
@@ -63,6 +84,27 @@ impl FeatureConfig {
             delta_window: 1,
             viterbi_lag_frames: 1,
             f0_bridge_frames: 0,
+            ..Self::default()
+        }
+    }
+
+    /// The prosody filter bank for files: 100 ms of lookahead in all (a one-frame Viterbi lag,
+    /// then 9 frames of the bank's output), which the head motion, lagging the voice, rewards.
+    pub fn prosody() -> Self {
+        Self {
+            prosody_lookahead_frames: 9,
+            ..Self::prosody_live()
+        }
+    }
+
+    /// The prosody filter bank for live audio: no lookahead beyond a one-frame Viterbi lag.
+    pub fn prosody_live() -> Self {
+        Self {
+            front_end: FrontEnd::Prosody,
+            mfcc_smoothing_half_width: 0,
+            viterbi_lag_frames: 1,
+            f0_bridge_frames: 0,
+            prosody_lookahead_frames: 0,
             ..Self::default()
         }
     }
@@ -137,6 +179,20 @@ impl FeatureConfig {
             (self.pitch_floor_hz..=self.pitch_ceiling_hz).contains(&self.default_f0_hz),
             "pitch_floor_hz..=pitch_ceiling_hz",
         )?;
+        check(
+            "prosody_lookahead_frames",
+            self.prosody_lookahead_frames as f64,
+            self.prosody_lookahead_frames <= 100,
+            "0..=100",
+        )?;
+        let paper_only = self.front_end == FrontEnd::Paper
+            || (self.mfcc_smoothing_half_width == 0 && self.f0_bridge_frames == 0);
+        check(
+            "mfcc_smoothing_half_width + f0_bridge_frames",
+            (self.mfcc_smoothing_half_width + self.f0_bridge_frames) as f64,
+            paper_only,
+            "0 with the prosody front end (it reads neither)",
+        )?;
         for (key, v) in [
             ("silence_threshold", self.silence_threshold),
             ("voicing_threshold", self.voicing_threshold),
@@ -153,6 +209,9 @@ impl FeatureConfig {
     /// the Viterbi lag, then the wider of smoothing and log-F0 bridging, then two regression
     /// windows (deltas of deltas).
     pub fn lookahead_frames(&self) -> usize {
+        if self.front_end == FrontEnd::Prosody {
+            return self.viterbi_lag_frames + self.prosody_lookahead_frames;
+        }
         self.viterbi_lag_frames
             + self.mfcc_smoothing_half_width.max(self.f0_bridge_frames)
             + 2 * self.delta_window

@@ -35,10 +35,11 @@ mod decimate;
 mod kernels;
 pub mod mfcc;
 pub mod pitch;
+pub mod prosody;
 mod stream;
 pub mod viterbi;
 
-pub use config::{ConfigError, FeatureConfig};
+pub use config::{ConfigError, FeatureConfig, FrontEnd};
 pub use stream::{FeatureError, FeatureStream, Frame, extract, frame_time_s};
 
 /// Samples per analysis window (25 ms at 16 kHz).

@@ -11,12 +11,13 @@
 //! the frames are identical for every chunking of the input, and [`extract`] (the batch API) is
 //! this stream fed in one piece.
 
-use super::config::{ConfigError, FeatureConfig};
+use super::config::{ConfigError, FeatureConfig, FrontEnd};
 use super::context::Context;
 use super::decimate::{Decimator, HALF_TAPS};
 use super::kernels::max_abs;
 use super::mfcc::{Cepstrum, Mfcc};
 use super::pitch::{Candidates, PitchAnalyzer};
+use super::prosody::ProsodyBank;
 use super::viterbi::{Decision, PathCosts, Viterbi};
 use super::{FEATURE_DIM, HOP_SAMPLES, N_MFCC, N_STATIC, WINDOW_SAMPLES};
 use std::collections::VecDeque;
@@ -87,6 +88,19 @@ struct Raw {
     f0: Decision,
 }
 
+impl Raw {
+    fn frame(&self, features: [f32; FEATURE_DIM]) -> Frame {
+        Frame {
+            index: self.index,
+            mfcc: self.cep.mfcc,
+            log_energy: self.cep.log_energy,
+            f0_hz: self.f0.unwrap_or(0.0),
+            voiced: self.f0.is_some(),
+            features,
+        }
+    }
+}
+
 type Statics = [f32; N_STATIC];
 
 /// Streaming feature extractor (see the module docs for the timing contract).
@@ -114,6 +128,8 @@ pub struct FeatureStream {
     statics: Context<(Raw, Statics)>,
     deltas: Context<(Raw, Statics, Statics)>,
     prev_log_f0: Option<f32>,
+    bank: ProsodyBank,
+    banked: Context<(Raw, [f32; FEATURE_DIM])>,
     out: VecDeque<Frame>,
 }
 
@@ -162,6 +178,8 @@ impl FeatureStream {
             statics: Context::new(theta, theta),
             deltas: Context::new(theta, theta),
             prev_log_f0: None,
+            bank: ProsodyBank::new(cfg.default_f0_hz),
+            banked: Context::new(0, cfg.prosody_lookahead_frames),
             out: VecDeque::new(),
             cfg: cfg.clone(),
         })
@@ -306,6 +324,9 @@ impl FeatureStream {
     }
 
     fn drain_stages(&mut self) {
+        if self.cfg.front_end == FrontEnd::Prosody {
+            return self.drain_prosody();
+        }
         while self.raw.ready() {
             let s = self.statics_now();
             self.statics.push((*self.raw.get(0), s));
@@ -330,15 +351,31 @@ impl FeatureStream {
             features[..N_STATIC].copy_from_slice(&s);
             features[N_STATIC..2 * N_STATIC].copy_from_slice(&d);
             features[2 * N_STATIC..].copy_from_slice(&dd);
-            self.out.push_back(Frame {
-                index: raw.index,
-                mfcc: raw.cep.mfcc,
-                log_energy: raw.cep.log_energy,
-                f0_hz: raw.f0.unwrap_or(0.0),
-                voiced: raw.f0.is_some(),
-                features,
-            });
+            self.out.push_back(raw.frame(features));
             self.deltas.advance();
+        }
+    }
+
+    /// The prosody front end: each raw frame through the bank; a frame's features are the
+    /// bank's output `prosody_lookahead_frames` later (the last one repeats at the end).
+    fn drain_prosody(&mut self) {
+        while self.raw.ready() {
+            let raw = *self.raw.get(0);
+            let features = self.bank.push(raw.cep.log_energy, raw.f0);
+            self.banked.push((raw, features));
+            self.raw.advance();
+        }
+        if self.raw.drained() {
+            self.banked.finish();
+        }
+        while self.banked.ready() {
+            let raw = self.banked.get(0).0;
+            let features = self
+                .banked
+                .get(self.cfg.prosody_lookahead_frames as isize)
+                .1;
+            self.out.push_back(raw.frame(features));
+            self.banked.advance();
         }
     }
 
