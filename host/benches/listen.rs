@@ -11,7 +11,7 @@
 use nod::audio::capture::from_reader;
 use nod::bus::control::Targets;
 use nod::features::FeatureStream;
-use nod::live::{LIVE_SMOOTHING_FRAMES, LiveTargets};
+use nod::live::{LiveTargets, smoothing_frames};
 use nod::model::Model;
 use std::path::Path;
 use std::time::Instant;
@@ -74,7 +74,7 @@ fn main() {
     // have arrived.
     let k = 1000u64;
     let release_ms = (stream.release_after_samples(k) as f64 - (160 * k + 200) as f64) / 16.0;
-    let smoothing_ms = (LIVE_SMOOTHING_FRAMES as f64 - 1.0) / 2.0 * 10.0;
+    let smoothing_ms = (smoothing_frames(&model) as f64 - 1.0) / 2.0 * 10.0;
     let tick_ms = 5.0; // a 100 Hz loop takes a released frame 5 ms later on average
     let hop_ms = percentile(&mut hops, 50.0) / 1000.0;
     // Shaping delay on these very targets, with the default robot.toml (cross-correlation).

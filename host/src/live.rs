@@ -5,15 +5,25 @@
 use crate::audio::Resampler;
 use crate::audio::capture::Source;
 use crate::bus::control::Targets;
-use crate::features::FeatureStream;
+use crate::features::prosody::SpeechGate;
+use crate::features::{FeatureStream, FrontEnd};
 use crate::model::Model;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-/// Frames of the causal moving average on the network's output: 5 frames (20 ms of group
+/// Frames of the causal moving average on the paper network's output: 5 frames (20 ms of group
 /// delay). Files get a centred 21-frame window; live audio has no future to look at, and every
-/// frame of smoothing here is latency.
+/// frame of smoothing here is latency. A model on the prosody filter bank is smooth by
+/// construction and gets none ([`smoothing_frames`]).
 pub const LIVE_SMOOTHING_FRAMES: usize = 5;
+
+/// Frames of live output smoothing for `model`: 1 (none) on the prosody front end.
+pub fn smoothing_frames(model: &Model) -> usize {
+    match model.features.front_end {
+        FrontEnd::Paper => LIVE_SMOOTHING_FRAMES,
+        FrontEnd::Prosody => 1,
+    }
+}
 
 /// Why the live pipeline could not start.
 #[derive(Debug, thiserror::Error)]
@@ -49,10 +59,10 @@ pub struct LiveTargets<'m> {
     hidden: Vec<f32>,
     history: [[f32; 3]; LIVE_SMOOTHING_FRAMES],
     filled: usize,
+    width: usize,
     latest: [f32; 3],
     speech: bool,
-    peak_energy: f32,
-    hangover: u32,
+    gate: SpeechGate,
     end_s: f64,
     keep_predictions: bool,
     taken: u64,
@@ -82,10 +92,10 @@ impl<'m> LiveTargets<'m> {
             hidden: vec![0.0; model.hidden_units()],
             history: [[0.0; 3]; LIVE_SMOOTHING_FRAMES],
             filled: 0,
+            width: smoothing_frames(model),
             latest: [0.0; 3],
             speech: false,
-            peak_energy: f32::MIN,
-            hangover: 0,
+            gate: SpeechGate::default(),
             end_s: f64::INFINITY,
             keep_predictions,
             taken: 0,
@@ -143,8 +153,8 @@ impl<'m> LiveTargets<'m> {
         while let Some(f) = self.features.pop() {
             frames += 1;
             let y = self.model.predict_one(&f.features, &mut self.hidden);
-            self.history[(f.index as usize) % LIVE_SMOOTHING_FRAMES] = y;
-            self.filled = (self.filled + 1).min(LIVE_SMOOTHING_FRAMES);
+            self.history[(f.index as usize) % self.width] = y;
+            self.filled = (self.filled + 1).min(self.width);
             let mut sum = [0.0f32; 3];
             for h in &self.history[..self.filled] {
                 for k in 0..3 {
@@ -152,14 +162,7 @@ impl<'m> LiveTargets<'m> {
                 }
             }
             self.latest = sum.map(|s| s / self.filled as f32);
-            // Speech: within 35 dB of a slowly decaying peak, with a 50 ms hangover.
-            self.peak_energy = (self.peak_energy - 0.01).max(f.log_energy);
-            if f.log_energy > self.peak_energy - 35.0 / 4.343 {
-                self.hangover = 5;
-            } else {
-                self.hangover = self.hangover.saturating_sub(1);
-            }
-            self.speech = self.hangover > 0;
+            self.speech = self.gate.push(f.log_energy).0;
             if self.keep_predictions
                 && self.stats.predictions.len() < self.stats.predictions.capacity()
             {

@@ -33,6 +33,9 @@ pub struct Args {
     /// Epoch limit for trained networks.
     #[arg(long, default_value_t = 3000)]
     epochs: usize,
+    /// Ridge penalty of the `linear` method (trained with --train / --folds).
+    #[arg(long, default_value_t = nod::model::train::RIDGE_LAMBDA)]
+    ridge_lambda: f64,
     /// Seed (training, baselines, shift controls).
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -73,6 +76,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut training = TrainConfig::default();
     training.epochs = args.epochs;
     training.seed = args.seed;
+    training.ridge_lambda = args.ridge_lambda;
     let protocol = match args.folds {
         Some(k) => Protocol::Folds(k),
         None => Protocol::ManifestSplit,

@@ -1,4 +1,5 @@
-//! `nod train --corpus DIR [-o MODEL] [--epochs N] [--seed S] [--paper] [--hidden H]`.
+//! `nod train --corpus DIR [-o MODEL] [--epochs N] [--seed S] [--paper | --linear] [--hidden H]
+//! [--features SET]`.
 
 use super::feature_set::FeatureSet;
 use anyhow::{Context, Result};
@@ -30,6 +31,13 @@ pub struct Args {
     /// Hidden units.
     #[arg(long, default_value_t = 80)]
     hidden: usize,
+    /// No hidden layer: a linear readout fitted in closed form (ridge regression balanced over
+    /// clips); pair it with `--features prosody` or `prosody-live`.
+    #[arg(long, conflicts_with_all = ["paper", "hidden"])]
+    linear: bool,
+    /// Ridge penalty of --linear.
+    #[arg(long, default_value_t = nod::model::train::RIDGE_LAMBDA, requires = "linear")]
+    ridge_lambda: f64,
     /// Train on every clip, ignoring the manifest's test split.
     #[arg(long)]
     all_clips: bool,
@@ -61,7 +69,10 @@ pub fn run(args: &Args) -> Result<()> {
     cfg.hidden = args.hidden;
     cfg.epochs = args.epochs;
     cfg.seed = args.seed;
-    cfg.mode = if args.paper {
+    cfg.ridge_lambda = args.ridge_lambda;
+    cfg.mode = if args.linear {
+        Mode::Ridge
+    } else if args.paper {
         Mode::Paper
     } else {
         Mode::EarlyStopping

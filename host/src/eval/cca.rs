@@ -72,7 +72,7 @@ fn transpose(a: &[Vec<f64>]) -> Vec<Vec<f64>> {
     (0..c).map(|j| (0..r).map(|i| a[i][j]).collect()).collect()
 }
 
-fn cholesky(s: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
+pub(crate) fn cholesky(s: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
     let n = s.len();
     let mut l = vec![vec![0.0; n]; n];
     for i in 0..n {
@@ -93,7 +93,7 @@ fn cholesky(s: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
 }
 
 /// Solves L X = B for lower-triangular L.
-fn forward_solve(l: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<Vec<f64>> {
+pub(crate) fn forward_solve(l: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<Vec<f64>> {
     let n = l.len();
     let cols = b.first().map_or(0, Vec::len);
     let mut x = vec![vec![0.0; cols]; n];

@@ -193,7 +193,7 @@ pub fn evaluate(
     }
     let mut names: Vec<&str> = vec!["bp", "bp-smooth"];
     if needs_training {
-        names.push("bp-paper");
+        names.extend(["bp-paper", "linear"]);
     }
     names.extend([
         "random",
@@ -242,10 +242,10 @@ pub fn evaluate(
                 .cloned()
                 .ok_or_else(|| EvalError::Protocol("no model".into()))?
         };
-        let bp_paper = if needs_training {
-            Some(trained(Mode::Paper)?)
+        let (bp_paper, linear) = if needs_training {
+            (Some(trained(Mode::Paper)?), Some(trained(Mode::Ridge)?))
         } else {
-            None
+            (None, None)
         };
         for clip in test_clips {
             let speech = speech_frames(&clip.log_energy);
@@ -260,6 +260,10 @@ pub fn evaluate(
                         crate::model::file::OUTPUT_SMOOTHING_FRAMES,
                     ),
                     "bp-paper" => bp_paper
+                        .as_ref()
+                        .map(|m| m.predict(&clip.features))
+                        .unwrap_or_default(),
+                    "linear" => linear
                         .as_ref()
                         .map(|m| m.predict(&clip.features))
                         .unwrap_or_default(),

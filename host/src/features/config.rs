@@ -92,17 +92,24 @@ impl FeatureConfig {
     /// then 9 frames of the bank's output), which the head motion, lagging the voice, rewards.
     pub fn prosody() -> Self {
         Self {
+            front_end: FrontEnd::Prosody,
+            mfcc_smoothing_half_width: 0,
+            viterbi_lag_frames: 1,
+            f0_bridge_frames: 0,
             prosody_lookahead_frames: 9,
-            ..Self::prosody_live()
+            ..Self::default()
         }
     }
 
-    /// The prosody filter bank for live audio: no lookahead beyond a one-frame Viterbi lag.
+    /// The prosody filter bank for live audio: no lookahead at all (the pitch path decides each
+    /// frame as it comes) and Praat's default pitch floor of 75 Hz, whose 40 ms window releases
+    /// a frame 5 ms sooner than the 60 Hz floor's 50 ms.
     pub fn prosody_live() -> Self {
         Self {
             front_end: FrontEnd::Prosody,
             mfcc_smoothing_half_width: 0,
-            viterbi_lag_frames: 1,
+            viterbi_lag_frames: 0,
+            pitch_floor_hz: 75.0,
             f0_bridge_frames: 0,
             prosody_lookahead_frames: 0,
             ..Self::default()

@@ -28,6 +28,11 @@ pub fn moving_average(x: &[Angles], width: usize) -> Vec<Angles> {
         .collect()
 }
 
+/// The hidden layer's activation as the file names it: none for a linear readout.
+fn hidden_activation(hidden: usize) -> &'static str {
+    if hidden == 0 { "none" } else { "tanh" }
+}
+
 /// The `format` field of every nod model file.
 pub const FORMAT: &str = "nod-model";
 /// The version this build reads and writes.
@@ -220,7 +225,7 @@ impl Model {
                 inputs: shape.inputs,
                 hidden: shape.hidden,
                 outputs: shape.outputs,
-                hidden_activation: "tanh".into(),
+                hidden_activation: hidden_activation(shape.hidden).into(),
                 output_activation: "linear".into(),
             },
             weights_fnv1a64: fnv1a64(&weights),
@@ -279,16 +284,18 @@ impl Model {
             detail,
         };
         let a = &file.architecture;
-        if a.inputs != FEATURE_DIM || a.outputs != 3 || a.hidden == 0 {
+        if a.inputs != FEATURE_DIM || a.outputs != 3 {
             return Err(invalid(format!(
                 "architecture {}-{}-{} is not 42-H-3",
                 a.inputs, a.hidden, a.outputs
             )));
         }
-        if a.hidden_activation != "tanh" || a.output_activation != "linear" {
+        if a.hidden_activation != hidden_activation(a.hidden) || a.output_activation != "linear" {
             return Err(invalid(format!(
-                "activations {}/{} are not tanh/linear",
-                a.hidden_activation, a.output_activation
+                "activations {}/{} are not {}/linear",
+                a.hidden_activation,
+                a.output_activation,
+                hidden_activation(a.hidden)
             )));
         }
         let shape = Shape {

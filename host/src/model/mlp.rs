@@ -1,4 +1,6 @@
 //! The paper's network: `y = W2 · tanh(W1 · x + b1) + b2` (tanh hidden layer, linear output).
+//! With no hidden units it is a linear readout, `y = W2 · x + b2` (trained in closed form by
+//! [`super::ridge`]).
 //!
 //! Parameters live in one flat vector (W1 row-major, b1, W2 row-major, b2) so the optimiser sees
 //! a plain vector. The training loss is the mean over frames of ½‖y − t‖²; its gradient is
@@ -37,7 +39,7 @@ pub fn tanh(x: f32) -> f32 {
 pub struct Shape {
     /// Inputs.
     pub inputs: usize,
-    /// Hidden tanh units.
+    /// Hidden tanh units (0: a linear readout).
     pub hidden: usize,
     /// Linear outputs.
     pub outputs: usize,
@@ -46,7 +48,19 @@ pub struct Shape {
 impl Shape {
     /// Length of the flat parameter vector.
     pub fn params(&self) -> usize {
-        self.hidden * self.inputs + self.hidden + self.outputs * self.hidden + self.outputs
+        self.hidden * self.inputs
+            + self.hidden
+            + self.outputs * self.readout_inputs()
+            + self.outputs
+    }
+
+    /// Inputs of the output layer: the hidden units, or the inputs themselves.
+    pub fn readout_inputs(&self) -> usize {
+        if self.hidden == 0 {
+            self.inputs
+        } else {
+            self.hidden
+        }
     }
 }
 
@@ -67,15 +81,16 @@ impl Mlp {
             return None;
         }
         let (h, i, o) = (shape.hidden, shape.inputs, shape.outputs);
+        let r = shape.readout_inputs();
         let f = |r: &[f64]| r.iter().map(|&v| v as f32).collect::<Vec<f32>>();
         let (a, rest) = w.split_at(h * i);
         let (b, rest) = rest.split_at(h);
-        let (c, d) = rest.split_at(o * h);
+        let (c, d) = rest.split_at(o * r);
         Some(Self {
             shape,
             w1: Array2::from_shape_vec((h, i), f(a)).ok()?,
             b1: Array1::from(f(b)),
-            w2: Array2::from_shape_vec((o, h), f(c)).ok()?,
+            w2: Array2::from_shape_vec((o, r), f(c)).ok()?,
             b2: Array1::from(f(d)),
         })
     }
@@ -102,17 +117,22 @@ impl Mlp {
         let mut uniform =
             |scale: f64| ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * scale;
         let s1 = 1.0 / (shape.inputs as f64).sqrt();
-        let s2 = 1.0 / (shape.hidden as f64).sqrt();
+        let s2 = 1.0 / (shape.readout_inputs() as f64).sqrt();
         let mut w = Vec::with_capacity(shape.params());
         w.extend((0..shape.hidden * shape.inputs).map(|_| uniform(s1)));
         w.extend((0..shape.hidden).map(|_| uniform(s1)));
-        w.extend((0..shape.outputs * shape.hidden).map(|_| uniform(s2)));
+        w.extend((0..shape.outputs * shape.readout_inputs()).map(|_| uniform(s2)));
         w.extend((0..shape.outputs).map(|_| uniform(s2)));
         w
     }
 
     /// Outputs for a batch of inputs (rows).
     pub fn forward(&self, x: ArrayView2<'_, f32>) -> Array2<f32> {
+        if self.shape.hidden == 0 {
+            let mut y = x.dot(&self.w2.t());
+            y += &self.b2;
+            return y;
+        }
         let mut h = x.dot(&self.w1.t());
         h += &self.b1;
         h.mapv_inplace(tanh);
@@ -127,13 +147,9 @@ impl Mlp {
             let a: f32 = row.iter().zip(x).map(|(w, v)| w * v).sum();
             *h = tanh(a + b);
         }
+        let readout: &[f32] = if self.shape.hidden == 0 { x } else { hidden };
         for ((o, row), b) in out.iter_mut().zip(self.w2.rows()).zip(&self.b2) {
-            *o = row
-                .iter()
-                .zip(hidden.iter())
-                .map(|(w, v)| w * v)
-                .sum::<f32>()
-                + b;
+            *o = row.iter().zip(readout).map(|(w, v)| w * v).sum::<f32>() + b;
         }
     }
 }

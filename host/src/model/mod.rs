@@ -3,6 +3,7 @@
 
 pub mod file;
 pub mod mlp;
+pub mod ridge;
 pub mod scg;
 pub mod train;
 

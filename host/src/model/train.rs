@@ -70,7 +70,14 @@ pub enum Mode {
     Paper,
     /// Validation clips, patience 100 epochs, best weights kept.
     EarlyStopping,
+    /// No hidden layer: a linear readout fitted in closed form, balanced over clips
+    /// ([`super::ridge`]).
+    Ridge,
 }
+
+/// The default ridge penalty: chosen on leave-one-clip-out runs of ../shared/corpus with the
+/// prosody front end (BENCHMARKS.md / README), between 0.025 and 0.075, which scored alike.
+pub const RIDGE_LAMBDA: f64 = 0.05;
 
 /// Training settings.
 #[derive(Debug, Clone, Copy)]
@@ -90,6 +97,8 @@ pub struct TrainConfig {
     pub validation_fraction: f64,
     /// Threads for the batch gradient.
     pub threads: usize,
+    /// Ridge penalty λ of [`Mode::Ridge`] (per unit of total frame weight).
+    pub ridge_lambda: f64,
 }
 
 impl Default for TrainConfig {
@@ -102,6 +111,7 @@ impl Default for TrainConfig {
             patience: 100,
             validation_fraction: 0.15,
             threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
+            ridge_lambda: RIDGE_LAMBDA,
         }
     }
 }
@@ -193,6 +203,16 @@ pub fn train(
     cfg: &TrainConfig,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Trained, TrainError> {
+    if cfg.mode == Mode::Ridge {
+        let trained = super::ridge::fit(clips, cfg.ridge_lambda)?;
+        progress(Progress {
+            epoch: 1,
+            epochs: 1,
+            loss: 0.0,
+            validation: None,
+        });
+        return Ok(trained);
+    }
     let setting = |key, value: f64, ok: bool, allowed| {
         if ok {
             Ok(())
@@ -217,7 +237,7 @@ pub fn train(
         "1..=1000000",
     )?;
     let (fit, val) = match cfg.mode {
-        Mode::Paper => (clips.to_vec(), vec![]),
+        Mode::Paper | Mode::Ridge => (clips.to_vec(), vec![]),
         Mode::EarlyStopping => split_by_clip(clips, cfg.validation_fraction, cfg.seed),
     };
     let (mut x, mut t) = frames_of(&fit);
