@@ -304,7 +304,15 @@ fn train_predict_and_eval_end_to_end() {
         .iter()
         .map(|m| m["name"].as_str().expect("name"))
         .collect();
-    for want in ["bp", "bp-smooth", "bp-paper", "random", "still", "wobbler"] {
+    for want in [
+        "bp",
+        "bp-smooth",
+        "bp-paper",
+        "linear",
+        "random",
+        "still",
+        "wobbler",
+    ] {
         assert!(names.contains(&want), "{names:?}");
     }
     for m in v["methods"].as_array().expect("methods") {
@@ -340,8 +348,8 @@ fn the_bundled_model_predicts_with_no_flags() {
 #[test]
 fn damaged_model_files_are_refused_clearly() {
     let dir = tempfile::tempdir().expect("tmp");
-    let good = std::fs::read_to_string(root().join("assets/model/nod-default.json"))
-        .expect("bundled model");
+    let good =
+        std::fs::read_to_string(root().join("assets/model/nod-paper.json")).expect("bundled model");
     let v: serde_json::Value = serde_json::from_str(&good).expect("json");
     let edit = |f: &dyn Fn(&mut serde_json::Value)| {
         let mut m = v.clone();
@@ -381,6 +389,17 @@ fn damaged_model_files_are_refused_clearly() {
                 m["weights"].as_array_mut().expect("weights").pop();
             }),
             "weights, a 42-80-3 network has",
+        ),
+        (
+            "hidden layer claimed by a linear readout",
+            {
+                let linear = std::fs::read_to_string(root().join("assets/model/nod-default.json"))
+                    .expect("bundled default model");
+                let mut m: serde_json::Value = serde_json::from_str(&linear).expect("json");
+                m["architecture"]["hidden_activation"] = "tanh".into();
+                serde_json::to_string(&m).expect("json")
+            },
+            "activations tanh/linear are not none/linear",
         ),
         (
             "bad normalisation",

@@ -133,3 +133,54 @@ fn memory_stays_bounded_on_a_long_stream() {
     // 200 s of audio; the buffers never hold more than a few compaction periods.
     assert!(most < 40_000, "{most}");
 }
+
+/// The prosody front ends stream like the paper's: any chunking gives the batch frames, each
+/// frame is released exactly when documented, and the file preset's features are the bank's
+/// output 9 frames later.
+#[test]
+fn the_prosody_front_ends_stream_exactly_and_look_ahead_as_documented() {
+    for cfg in [FeatureConfig::prosody(), FeatureConfig::prosody_live()] {
+        let whole = extract(speech(), &cfg).expect("batch");
+        assert_eq!(whole.len(), batch().len());
+        for sizes in [&[1usize][..], &[7, 160, 999], &[4096]] {
+            let (frames, released_at) = streamed(speech(), sizes, &cfg);
+            assert_eq!(frames, whole, "chunks {sizes:?}");
+            if sizes == [1] {
+                let s = FeatureStream::new(&cfg).expect("stream");
+                let n = speech().len() as u64;
+                for (f, &at) in frames.iter().zip(&released_at) {
+                    let due = s.release_after_samples(f.index);
+                    assert_eq!(
+                        at,
+                        if due <= n { due } else { u64::MAX },
+                        "frame {}",
+                        f.index
+                    );
+                }
+            }
+        }
+    }
+    let live = FeatureStream::new(&FeatureConfig::prosody_live()).expect("stream");
+    assert_eq!(live.lookahead_frames(), 0);
+    let release_ms = (live.release_after_samples(1000) as f64 - (160.0 * 1000.0 + 200.0)) / 16.0;
+    assert!((release_ms - 21.9).abs() < 0.1, "{release_ms}");
+    assert_eq!(
+        FeatureStream::new(&FeatureConfig::prosody())
+            .expect("stream")
+            .lookahead_frames(),
+        10
+    );
+
+    let ahead = extract(speech(), &FeatureConfig::prosody()).expect("batch");
+    let mut now = FeatureConfig::prosody();
+    now.prosody_lookahead_frames = 0;
+    let now = extract(speech(), &now).expect("batch");
+    for k in 0..ahead.len() {
+        let later = &now[(k + 9).min(now.len() - 1)];
+        assert_eq!(ahead[k].features, later.features, "frame {k}");
+        assert_eq!(
+            (ahead[k].index, ahead[k].log_energy),
+            (now[k].index, now[k].log_energy)
+        );
+    }
+}

@@ -8,7 +8,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 fn bench(c: &mut Criterion) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/model/nod-default.json");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/model/nod-paper.json");
     let model = Model::load(&path).expect("bundled model");
     let frames: Vec<[f32; FEATURE_DIM]> = (0..100_000)
         .map(|i| std::array::from_fn(|k| ((i * 7 + k * 13) as f32 * 0.01).sin() * 3.0))

@@ -9,10 +9,11 @@ use plotters::style::RGBColor;
 use std::path::Path;
 
 const REAL: RGBColor = RGBColor(0, 0, 0);
-const COLORS: [RGBColor; 3] = [
+const COLORS: [RGBColor; 4] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
 ];
 
 /// Draws the plots of a report into `dir`.
@@ -21,7 +22,7 @@ pub fn draw(r: &Report, dir: &Path) -> Result<()> {
     let shown: Vec<_> = r
         .methods
         .iter()
-        .filter(|m| m.name == "bp" || m.name == "bp-paper" || m.name == "wobbler")
+        .filter(|m| ["bp", "bp-paper", "linear", "wobbler"].contains(&m.name.as_str()))
         .collect();
     for (c, (clip, truth, _)) in r.truth.iter().enumerate() {
         let time: Vec<f64> = (0..truth.len() as u64).map(frame_time_s).collect();

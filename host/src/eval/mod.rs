@@ -191,7 +191,14 @@ pub fn evaluate(
     if needs_training && folds.iter().any(|(train, _)| train.is_empty()) {
         return Err(EvalError::Protocol("no training clips in a fold".into()));
     }
-    let mut names: Vec<&str> = vec!["bp", "bp-smooth"];
+    // A given model without a hidden layer is the linear readout, and named so.
+    let given_linear = !needs_training && model.is_some_and(|m| m.hidden_units() == 0);
+    let (main, smooth) = if given_linear {
+        ("linear", "linear-smooth")
+    } else {
+        ("bp", "bp-smooth")
+    };
+    let mut names: Vec<&str> = vec![main, smooth];
     if needs_training {
         names.extend(["bp-paper", "linear"]);
     }
@@ -254,8 +261,8 @@ pub fn evaluate(
             let bp_pred = bp.predict(&clip.features);
             for r in &mut results {
                 let pred = match r.name.as_str() {
-                    "bp" => bp_pred.clone(),
-                    "bp-smooth" => crate::model::file::moving_average(
+                    n if n == main => bp_pred.clone(),
+                    n if n == smooth => crate::model::file::moving_average(
                         &bp_pred,
                         crate::model::file::OUTPUT_SMOOTHING_FRAMES,
                     ),

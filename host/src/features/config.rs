@@ -214,7 +214,8 @@ impl FeatureConfig {
 
     /// Frames of future context a frame needs before it is final (see [`super::FeatureStream`]):
     /// the Viterbi lag, then the wider of smoothing and log-F0 bridging, then two regression
-    /// windows (deltas of deltas).
+    /// windows (deltas of deltas). On the prosody front end: the Viterbi lag, then the bank's
+    /// lookahead.
     pub fn lookahead_frames(&self) -> usize {
         if self.front_end == FrontEnd::Prosody {
             return self.viterbi_lag_frames + self.prosody_lookahead_frames;

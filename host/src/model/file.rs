@@ -8,7 +8,7 @@
 use super::mlp::{Mlp, Shape};
 use super::train::{Mode, Normalisation, TrainConfig, Trained};
 use crate::corpus::Angles;
-use crate::features::{FEATURE_DIM, FeatureConfig};
+use crate::features::{FEATURE_DIM, FeatureConfig, FrontEnd};
 use std::path::{Path, PathBuf};
 
 /// Frames of the centred moving average in [`Model::predict_smoothed`] (21 = ±100 ms).
@@ -200,12 +200,16 @@ impl Model {
         self.net.shape().hidden
     }
 
-    /// The prediction under the model stage's output smoothing: a centred moving average of
-    /// [`OUTPUT_SMOOTHING_FRAMES`] (±100 ms of look-ahead). The frame-wise network jitters from
-    /// frame to frame, far faster than a head moves; left in, the servo limits would have to
-    /// absorb it, lagging the motion.
+    /// The prediction under the model stage's output smoothing: for the paper's features, a
+    /// centred moving average of [`OUTPUT_SMOOTHING_FRAMES`] (±100 ms of look-ahead). The
+    /// frame-wise network jitters from frame to frame, far faster than a head moves; left in,
+    /// the servo limits would have to absorb it, lagging the motion. The prosody filter bank is
+    /// smooth by construction and its lookahead already spent, so its output is left as is.
     pub fn predict_smoothed(&self, features: &[[f32; FEATURE_DIM]]) -> Vec<Angles> {
-        moving_average(&self.predict(features), OUTPUT_SMOOTHING_FRAMES)
+        match self.features.front_end {
+            FrontEnd::Paper => moving_average(&self.predict(features), OUTPUT_SMOOTHING_FRAMES),
+            FrontEnd::Prosody => self.predict(features),
+        }
     }
 
     /// Writes the model atomically (a temporary file renamed into place).
