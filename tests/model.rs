@@ -414,3 +414,38 @@ fn damaged_model_files_are_refused_clearly() {
         assert!(stderr.contains(needle), "{what}: {stderr}");
     }
 }
+
+#[test]
+fn leave_one_speaker_out_holds_out_every_clip_of_the_speaker() {
+    let one = tempfile::tempdir().expect("tmp");
+    synthetic_corpus(one.path(), true); // all three clips are speaker `a`
+    let err = run_err(&["eval", "--corpus", s(one.path()), "--by-speaker"]);
+    assert!(err.contains("at least 2 speakers"), "{err}");
+
+    let each = tempfile::tempdir().expect("tmp");
+    synthetic_corpus(each.path(), false); // no manifest: each clip is its own speaker
+    let json = each.path().join("table.json");
+    let table = run_ok(&[
+        "eval",
+        "--corpus",
+        s(each.path()),
+        "--by-speaker",
+        "--epochs",
+        "5",
+        "--features",
+        "prosody",
+        "--json",
+        s(&json),
+    ]);
+    assert!(table.contains("leave-one-speaker-out (3 folds)"), "{table}");
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&json).expect("json")).expect("parse");
+    assert_eq!(v["clips"], 3);
+    let linear = v["methods"]
+        .as_array()
+        .expect("methods")
+        .iter()
+        .find(|m| m["name"] == "linear")
+        .expect("the linear readout is evaluated");
+    assert!(linear["r_pitch"].as_f64().is_some(), "{linear}");
+}

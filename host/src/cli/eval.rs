@@ -24,6 +24,9 @@ pub struct Args {
     /// K-fold over clips (K = number of clips: leave-one-clip-out); trains per fold.
     #[arg(long)]
     folds: Option<usize>,
+    /// One fold per speaker (MANIFEST.tsv's `speaker` column): no test speaker is ever trained on.
+    #[arg(long, conflicts_with_all = ["folds", "model"])]
+    by_speaker: bool,
     /// Write the table as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -48,7 +51,7 @@ pub struct Args {
     /// With --train / --folds: train on the low-latency features (`nod train --low-latency`).
     #[arg(long, conflicts_with_all = ["model", "features"])]
     low_latency: bool,
-    /// With --train / --folds: the front end to train on (standard, low-latency, prosody,
+    /// With --train / --folds / --by-speaker: the front end to train on (standard, low-latency, prosody,
     /// prosody-live).
     #[arg(long, value_enum, default_value_t = FeatureSet::Standard, conflicts_with = "model")]
     features: FeatureSet,
@@ -59,7 +62,7 @@ pub fn run(args: &Args) -> Result<()> {
     if args.model.is_some() && args.folds.is_some() {
         bail!("--model cannot be combined with --folds (every fold trains its own network)");
     }
-    let model = if args.train || args.folds.is_some() {
+    let model = if args.train || args.folds.is_some() || args.by_speaker {
         None
     } else {
         Some(load_model(args.model.as_deref())?)
@@ -79,6 +82,7 @@ pub fn run(args: &Args) -> Result<()> {
     training.ridge_lambda = args.ridge_lambda;
     let protocol = match args.folds {
         Some(k) => Protocol::Folds(k),
+        None if args.by_speaker => Protocol::Speakers,
         None => Protocol::ManifestSplit,
     };
     let cfg = EvalConfig::new(protocol, args.train, training, args.seed);

@@ -21,6 +21,8 @@ pub enum Protocol {
     ManifestSplit,
     /// K-fold over clips.
     Folds(usize),
+    /// One fold per speaker: every clip of the test speaker is held out.
+    Speakers,
 }
 
 /// What to evaluate.
@@ -181,13 +183,39 @@ pub fn evaluate(
                 })
                 .collect()
         }
+        Protocol::Speakers => {
+            let mut speakers: Vec<&str> = corpus.clips.iter().map(|c| c.speaker.as_str()).collect();
+            speakers.sort_unstable();
+            speakers.dedup();
+            if speakers.len() < 2 {
+                return Err(EvalError::Protocol(
+                    "--by-speaker: needs clips of at least 2 speakers (MANIFEST.tsv `speaker`)"
+                        .into(),
+                ));
+            }
+            speakers
+                .iter()
+                .map(|who| {
+                    let pick = |test: bool| -> Vec<&Clip> {
+                        corpus
+                            .clips
+                            .iter()
+                            .filter(|c| (c.speaker == *who) == test)
+                            .collect()
+                    };
+                    (pick(false), pick(true))
+                })
+                .collect()
+        }
     };
     if folds.iter().any(|(_, test)| test.is_empty()) {
         return Err(EvalError::Protocol(
             "no test clips (a corpus without a manifest needs --folds K)".into(),
         ));
     }
-    let needs_training = cfg.train || matches!(cfg.protocol, Protocol::Folds(_)) || model.is_none();
+    let needs_training = cfg.train
+        || matches!(cfg.protocol, Protocol::Folds(_) | Protocol::Speakers)
+        || model.is_none();
     if needs_training && folds.iter().any(|(train, _)| train.is_empty()) {
         return Err(EvalError::Protocol("no training clips in a fold".into()));
     }
@@ -299,6 +327,7 @@ pub fn evaluate(
         Protocol::ManifestSplit => "manifest split, given model".to_string(),
         Protocol::Folds(k) if k == n => format!("leave-one-clip-out ({k} folds)"),
         Protocol::Folds(k) => format!("{k}-fold over clips"),
+        Protocol::Speakers => format!("leave-one-speaker-out ({} folds)", folds.len()),
     };
     Ok(Report {
         protocol,
