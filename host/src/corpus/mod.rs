@@ -94,6 +94,16 @@ pub struct Clip {
 }
 
 impl Clip {
+    /// Features and head angles of the frames where the tracker saw the face.
+    pub fn valid_frames(&self) -> impl Iterator<Item = (&[f32; FEATURE_DIM], &Angles)> {
+        self.features
+            .iter()
+            .zip(&self.angles)
+            .zip(&self.valid)
+            .filter(|(_, v)| **v)
+            .map(|(fa, _)| fa)
+    }
+
     /// Number of frames.
     pub fn len(&self) -> usize {
         self.features.len()

@@ -31,22 +31,13 @@ pub fn fit(clips: &[&Clip], lambda: f64) -> Result<Trained, TrainError> {
     let used: Vec<&Clip> = clips
         .iter()
         .copied()
-        .filter(|c| c.valid.iter().filter(|v| **v).count() >= 2)
+        .filter(|c| c.valid_frames().nth(1).is_some())
         .collect();
     if used.is_empty() {
         return Err(TrainError::NoFrames);
     }
     // Inputs: z-normalised with all valid frames (as the network's).
-    let frames = || {
-        used.iter().flat_map(|c| {
-            c.features
-                .iter()
-                .zip(&c.angles)
-                .zip(&c.valid)
-                .filter(|(_, v)| **v)
-                .map(|((f, a), _)| (f, a))
-        })
-    };
+    let frames = || used.iter().flat_map(|c| c.valid_frames());
     let count = frames().count() as f64;
     let mut mean = [0.0f64; FEATURE_DIM];
     for (f, _) in frames() {
@@ -65,13 +56,7 @@ pub fn fit(clips: &[&Clip], lambda: f64) -> Result<Trained, TrainError> {
     let mut rows: Vec<([f64; FEATURE_DIM], [f64; 3], f64)> = Vec::with_capacity(count as usize);
     let mut clip_std: Vec<[f64; 3]> = Vec::with_capacity(used.len());
     for c in &used {
-        let valid: Vec<&[f32; 3]> = c
-            .angles
-            .iter()
-            .zip(&c.valid)
-            .filter(|(_, v)| **v)
-            .map(|(a, _)| a)
-            .collect();
+        let valid: Vec<&[f32; 3]> = c.valid_frames().map(|(_, a)| a).collect();
         let n = valid.len() as f64;
         let s: [f64; 3] = std::array::from_fn(|k| {
             let m = valid.iter().map(|a| f64::from(a[k])).sum::<f64>() / n;
@@ -84,13 +69,7 @@ pub fn fit(clips: &[&Clip], lambda: f64) -> Result<Trained, TrainError> {
         });
         clip_std.push(s);
         let w = 1.0 / (n * used.len() as f64);
-        for ((f, a), _) in c
-            .features
-            .iter()
-            .zip(&c.angles)
-            .zip(&c.valid)
-            .filter(|(_, v)| **v)
-        {
+        for (f, a) in c.valid_frames() {
             let x = std::array::from_fn(|j| (f64::from(f[j]) - mean[j]) / std[j]);
             rows.push((x, std::array::from_fn(|k| f64::from(a[k]) / s[k]), w));
         }

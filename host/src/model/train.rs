@@ -182,13 +182,7 @@ pub fn frames_of(clips: &[&Clip]) -> (Array2<f32>, Array2<f32>) {
     let mut t = Array2::zeros((n, 3));
     let mut r = 0;
     for clip in clips {
-        for ((f, a), _) in clip
-            .features
-            .iter()
-            .zip(&clip.angles)
-            .zip(&clip.valid)
-            .filter(|(_, v)| **v)
-        {
+        for (f, a) in clip.valid_frames() {
             x.row_mut(r).assign(&ndarray::ArrayView1::from(&f[..]));
             t.row_mut(r).assign(&ndarray::ArrayView1::from(&a[..]));
             r += 1;
