@@ -24,6 +24,11 @@
 //! voiced value to the next one when the next is within `f0_bridge_frames` (10 = 100 ms), and
 //! holds the last value otherwise; before the first voiced frame it is ln 120 Hz.
 //!
+//! # The prosody front end
+//! With [`FrontEnd::Prosody`] a frame's 42 features are instead nod's causal prosody filter bank
+//! ([`prosody`]): loudness, voicing and intonation signals through moving averages of 10 ms to
+//! 1 s, with a configurable lookahead.
+//!
 //! # Streaming
 //! [`FeatureStream`] takes samples in any chunking and releases each frame after a fixed,
 //! documented lookahead; [`extract`] is the same stream fed at once, so batch and stream agree

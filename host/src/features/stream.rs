@@ -46,7 +46,8 @@ pub struct Frame {
     /// The tracker's voicing decision.
     pub voiced: bool,
     /// The 42 model features: 14 statics (smoothed c1..c12, log energy, log F0 bridged through
-    /// unvoiced frames), their deltas, their delta-deltas.
+    /// unvoiced frames), their deltas, their delta-deltas — or, on the prosody front end, the
+    /// prosody filter bank's 42 outputs ([`super::prosody`]).
     pub features: [f32; FEATURE_DIM],
 }
 
