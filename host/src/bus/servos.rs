@@ -1,6 +1,6 @@
 //! The Dynamixel backend: the three joints' servos over `dynamixel2`, on a real serial port or
 //! the simulated head's pty (the same code path). Replies are matched to servos by ID
-//! ([`super::transfer`]), every ID of a Sync Read is checked, and a reply that fails is read
+//! (`bus::transfer`), every ID of a Sync Read is checked, and a reply that fails is read
 //! again on its own, so one timeout is retried before a servo counts as lost.
 
 use super::transfer::write_error;
