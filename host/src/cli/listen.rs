@@ -33,7 +33,7 @@ pub struct Args {
     rate: u32,
     #[command(flatten)]
     target: Target,
-    /// Model file (default: the bundled low-latency model, 3 frames of feature lookahead).
+    /// Model file (default: the bundled live model, prosody bank without lookahead).
     #[arg(long)]
     model: Option<PathBuf>,
     /// Stop after this many seconds (default: at the end of the input, or Ctrl-C).

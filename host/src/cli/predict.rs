@@ -26,22 +26,23 @@ pub struct Args {
     unsmoothed: bool,
 }
 
-/// The bundled low-latency model for live audio (`nod train --low-latency`, README).
+/// The bundled live model (prosody bank without lookahead, linear readout; README).
 const LIVE_MODEL: &str = include_str!("../../../assets/model/nod-live.json");
 
-/// The model at `path`, or the bundled low-latency one (for `nod listen`).
+/// The model at `path`, or the bundled live one (for `nod listen`).
 pub fn load_live_model(path: Option<&Path>) -> Result<Model> {
-    Ok(match path {
-        Some(p) => Model::load(p)?,
-        None => Model::from_json(LIVE_MODEL, Path::new("(bundled low-latency model)"))?,
-    })
+    load_or_bundled(path, LIVE_MODEL, "(bundled live model)")
 }
 
-/// The model at `path`, or the bundled one.
+/// The model at `path`, or the bundled default one.
 pub fn load_model(path: Option<&Path>) -> Result<Model> {
+    load_or_bundled(path, DEFAULT_MODEL, "(bundled default model)")
+}
+
+fn load_or_bundled(path: Option<&Path>, bundled: &str, name: &str) -> Result<Model> {
     Ok(match path {
         Some(p) => Model::load(p)?,
-        None => Model::from_json(DEFAULT_MODEL, Path::new("(bundled default model)"))?,
+        None => Model::from_json(bundled, Path::new(name))?,
     })
 }
 
