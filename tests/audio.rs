@@ -316,8 +316,9 @@ pcm.jackout {
 }
 "#;
 
-/// Median of `nod speak`'s goal-arrival − audio-heard offsets (ms) with this lead.
-fn paced_offset_ms(jack: &Jack, dir: &Path, lead_ms: &str) -> f64 {
+/// Median of `nod speak`'s goal-arrival − audio-heard offsets (ms) with this lead, and what
+/// it printed.
+fn paced_offset_ms(jack: &Jack, dir: &Path, lead_ms: &str) -> (f64, String) {
     let conf = dir.join("jack.conf");
     std::fs::write(&conf, JACK_CONF).expect("conf");
     let log = dir.join(format!("sync{lead_ms}.csv"));
@@ -344,7 +345,7 @@ fn paced_offset_ms(jack: &Jack, dir: &Path, lead_ms: &str) -> f64 {
         .collect();
     assert!(v.len() > 300, "{} setpoints logged", v.len());
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    (v[v.len() / 2], err.into_owned())
 }
 
 /// Played through a paced device, the goals reach the simulated servos when the matching
@@ -354,13 +355,17 @@ fn on_a_paced_device_goals_reach_the_servos_with_the_sound_and_lead_by_the_lead(
     let _one = serial();
     let jack = Jack::start("sync");
     let dir = tempfile::tempdir().expect("tempdir");
-    let with = paced_offset_ms(&jack, dir.path(), "0");
-    // Within the issue's goal (|mean| ≤ 10 ms): runs here usually land within 3 ms, but one
-    // measured −107.6 ms with the 100 ms lead.
+    let (with, said) = paced_offset_ms(&jack, dir.path(), "0");
+    // Within the issue's goal (|mean| ≤ 10 ms); runs here land within 3 ms. An underrun on a
+    // busy machine delays the rest of the sound (CI once measured −201.8 ms against the stamp
+    // taken after it): each goal is measured against when its own stretch was heard.
     assert!(
         with.abs() < 10.0,
-        "goal arrival − audio heard, lead 0: {with} ms"
+        "goal arrival − audio heard, lead 0: {with} ms\n{said}"
     );
-    let ahead = paced_offset_ms(&jack, dir.path(), "100");
-    assert!((ahead + 100.0).abs() < 10.0, "lead 100 ms: {ahead} ms");
+    let (ahead, said) = paced_offset_ms(&jack, dir.path(), "100");
+    assert!(
+        (ahead + 100.0).abs() < 10.0,
+        "lead 100 ms: {ahead} ms\n{said}"
+    );
 }

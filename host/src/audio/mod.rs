@@ -7,6 +7,7 @@
 pub mod capture;
 pub mod playback;
 mod resample;
+mod stamp;
 mod wav;
 
 pub use resample::Resampler;

@@ -7,6 +7,7 @@
 //! through a seqlock of atomics.
 
 use super::Resampler;
+use super::stamp::{History, JumpDetector, Stamp};
 use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -36,51 +37,12 @@ pub enum PlaybackError {
     },
 }
 
-/// When the frame `frame` (of the clip) is heard, as nanoseconds after `base`.
-#[derive(Debug)]
-struct Stamp {
-    seq: AtomicU64,
-    frame: AtomicU64,
-    heard_ns: AtomicU64,
-}
-
-impl Stamp {
-    fn new() -> Self {
-        Self {
-            seq: AtomicU64::new(0),
-            frame: AtomicU64::new(0),
-            heard_ns: AtomicU64::new(0),
-        }
-    }
-
-    fn publish(&self, frame: u64, heard_ns: u64) {
-        self.seq.fetch_add(1, Ordering::AcqRel);
-        self.frame.store(frame, Ordering::Release);
-        self.heard_ns.store(heard_ns, Ordering::Release);
-        self.seq.fetch_add(1, Ordering::AcqRel);
-    }
-
-    /// The latest (frame, heard_ns), or None before the first callback.
-    fn read(&self) -> Option<(u64, u64)> {
-        loop {
-            let s0 = self.seq.load(Ordering::Acquire);
-            if s0 == 0 {
-                return None;
-            }
-            let f = self.frame.load(Ordering::Acquire);
-            let h = self.heard_ns.load(Ordering::Acquire);
-            if s0.is_multiple_of(2) && self.seq.load(Ordering::Acquire) == s0 {
-                return Some((f, h));
-            }
-            std::hint::spin_loop();
-        }
-    }
-}
-
 /// A clip playing on an output device.
 pub struct Playback {
     _stream: cpal::Stream,
     stamp: Arc<Stamp>,
+    history: Arc<History>,
+    errors: Arc<AtomicU64>,
     finished: Arc<AtomicBool>,
     base: Instant,
     rate: u32,
@@ -176,27 +138,40 @@ impl Playback {
         let format = supported.sample_format();
         let config = supported.config();
         let frames = samples.len() as u64;
-        let stamp = Arc::new(Stamp::new());
-        let finished = Arc::new(AtomicBool::new(false));
-        let base = Instant::now();
-        let links = || (channels, Arc::clone(&stamp), Arc::clone(&finished), base);
+        let links = Links {
+            channels,
+            rate_hz: play_rate,
+            stamp: Arc::new(Stamp::new()),
+            history: Arc::new(History::new()),
+            finished: Arc::new(AtomicBool::new(false)),
+            base: Instant::now(),
+        };
+        let errors = Arc::new(AtomicU64::new(0));
         let stream = match format {
             cpal::SampleFormat::I16 => {
                 let pcm: Arc<[i16]> = samples
                     .iter()
                     .map(|s| (s * 32768.0).round().clamp(-32768.0, 32767.0) as i16)
                     .collect();
-                output_stream(&dev, config, Feed::new(pcm, links()), 0)
+                output_stream(&dev, config, Feed::new(pcm, links.clone()), 0, &errors)
             }
-            _ => output_stream(&dev, config, Feed::new(samples.into(), links()), 0.0),
+            _ => output_stream(
+                &dev,
+                config,
+                Feed::new(samples.into(), links.clone()),
+                0.0,
+                &errors,
+            ),
         }
         .map_err(|e| err(e.to_string()))?;
         stream.play().map_err(|e| err(e.to_string()))?;
         Ok(Self {
             _stream: stream,
-            stamp,
-            finished,
-            base,
+            stamp: links.stamp,
+            history: links.history,
+            errors,
+            finished: links.finished,
+            base: links.base,
             rate: play_rate,
             device: name,
             frames,
@@ -227,6 +202,29 @@ impl Playback {
         Some(self.base + Duration::from_nanos(ns.max(0.0) as u64))
     }
 
+    /// When the clip's second `t_s` was heard, from the stamp of the stretch of playback it was
+    /// in: unlike [`Playback::instant_of`], right for audio played before an underrun delayed
+    /// the rest (None before the first callback).
+    pub fn heard_at(&self, t_s: f64) -> Option<Instant> {
+        let ns = self
+            .history
+            .heard_ns(t_s * f64::from(self.rate), self.rate)?;
+        Some(self.base + Duration::from_nanos(ns.max(0.0) as u64))
+    }
+
+    /// How often the playback clock jumped (underruns, stalls), and the largest jump, ms.
+    pub fn clock_jumps(&self) -> (u64, f64) {
+        (
+            self.history.jumps(),
+            self.history.largest_jump_ms(self.rate),
+        )
+    }
+
+    /// Errors the device reported while playing (cpal's error callback).
+    pub fn stream_errors(&self) -> u64 {
+        self.errors.load(Ordering::Relaxed)
+    }
+
     /// True once every sample has been handed to the device.
     pub fn finished(&self) -> bool {
         self.finished.load(Ordering::Acquire)
@@ -244,54 +242,65 @@ fn output_stream<T: cpal::SizedSample + Copy + Send + Sync + 'static>(
     config: cpal::StreamConfig,
     mut feed: Feed<T>,
     silence: T,
+    errors: &Arc<AtomicU64>,
 ) -> Result<cpal::Stream, cpal::Error> {
+    let errors = Arc::clone(errors);
     dev.build_output_stream::<T, _, _>(
         config,
         move |out, info| feed.fill(out, info, silence),
-        |_e: cpal::Error| {},
+        // Counted, not logged: this may run on the audio thread. `nod speak` reports the count.
+        move |_e: cpal::Error| {
+            errors.fetch_add(1, Ordering::Relaxed);
+        },
         None,
     )
 }
 
-/// Where the callback publishes, and when time 0 was: (channels, stamp, finished, base).
-type FeedLinks = (usize, Arc<Stamp>, Arc<AtomicBool>, Instant);
-
-/// The callback's state: the clip, where it is, and the published stamp.
-struct Feed<T> {
-    pcm: Arc<[T]>,
+/// What the callback shares with the rest: where it publishes, and when time 0 was.
+#[derive(Clone)]
+struct Links {
     channels: usize,
-    next: usize,
+    rate_hz: u32,
     stamp: Arc<Stamp>,
+    history: Arc<History>,
     finished: Arc<AtomicBool>,
     base: Instant,
 }
 
+/// The callback's state: the clip, where it is, and the published stamps.
+struct Feed<T> {
+    pcm: Arc<[T]>,
+    next: usize,
+    links: Links,
+    jumps: JumpDetector,
+}
+
 impl<T: Copy> Feed<T> {
-    fn new(pcm: Arc<[T]>, (channels, stamp, finished, base): FeedLinks) -> Self {
+    fn new(pcm: Arc<[T]>, links: Links) -> Self {
         Self {
             pcm,
-            channels: channels.max(1),
             next: 0,
-            stamp,
-            finished,
-            base,
+            links,
+            jumps: JumpDetector::default(),
         }
     }
 
-    /// The audio callback: copy, publish the stamp; nothing else (real-time path).
+    /// The audio callback: copy, publish the stamps; nothing else (real-time path).
     fn fill(&mut self, out: &mut [T], info: &cpal::OutputCallbackInfo, silence: T) {
+        let l = &self.links;
         let ts = info.timestamp();
         let delay = ts.playback.saturating_duration_since(ts.callback);
-        let heard = Instant::now().duration_since(self.base) + delay;
-        self.stamp
-            .publish(self.next as u64, heard.as_nanos() as u64);
-        for frame in out.chunks_mut(self.channels) {
+        let heard_ns = (Instant::now().duration_since(l.base) + delay).as_nanos() as u64;
+        let frame = self.next as u64;
+        l.stamp.publish(frame, heard_ns);
+        self.jumps.note(&l.history, frame, heard_ns, l.rate_hz);
+        for samples in out.chunks_mut(l.channels.max(1)) {
             let v = self.pcm.get(self.next).copied().unwrap_or(silence);
-            frame.fill(v);
+            samples.fill(v);
             self.next += 1;
         }
         if self.next >= self.pcm.len() {
-            self.finished.store(true, Ordering::Release);
+            l.finished.store(true, Ordering::Release);
         }
     }
 }
@@ -352,10 +361,20 @@ mod tests {
     #[test]
     fn the_playback_callback_neither_allocates_nor_blocks_and_publishes_its_clock() {
         let pcm: Arc<[i16]> = (0..1000).map(|i| i as i16).collect();
-        let stamp = Arc::new(Stamp::new());
-        let finished = Arc::new(AtomicBool::new(false));
-        let base = Instant::now();
-        let mut feed = Feed::new(pcm, (2, Arc::clone(&stamp), Arc::clone(&finished), base));
+        let links = Links {
+            channels: 2,
+            rate_hz: 16_000,
+            stamp: Arc::new(Stamp::new()),
+            history: Arc::new(History::new()),
+            finished: Arc::new(AtomicBool::new(false)),
+            base: Instant::now(),
+        };
+        let (stamp, finished, history) = (
+            Arc::clone(&links.stamp),
+            Arc::clone(&links.finished),
+            Arc::clone(&links.history),
+        );
+        let mut feed = Feed::new(pcm, links);
         let at = cpal::StreamInstant::from_nanos(1_000_000);
         let later = cpal::StreamInstant::from_nanos(21_000_000);
         let info = cpal::OutputCallbackInfo::new(cpal::OutputStreamTimestamp {
@@ -373,6 +392,10 @@ mod tests {
         assert_eq!(frame, 256, "the second callback started at frame 256");
         // Heard 20 ms (playback − callback) after the callback ran.
         assert!(heard_ns >= 20_000_000, "{heard_ns}");
+        assert!(
+            history.heard_ns(0.0, 16_000).is_some(),
+            "the first stretch is kept"
+        );
         assert!(!finished.load(Ordering::Acquire));
         for _ in 0..3 {
             feed.fill(&mut out, &info, 0);

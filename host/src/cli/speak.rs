@@ -154,6 +154,7 @@ pub fn run_cmd(args: &Args) -> Result<()> {
         servos.check_models()?;
         let audio = start_audio(args, &input, &mut plan)?;
         let result = run(&mut servos, &plan, &mut clock(args, audio.as_ref()), &stop);
+        report_audio(audio.as_ref());
         return finish(result, Some(period_s), &path);
     }
 
@@ -182,6 +183,7 @@ pub fn run_cmd(args: &Args) -> Result<()> {
         .and_then(|_| {
             let audio = start_audio(args, &input, &mut plan)?;
             let r = run(&mut servos, &plan, &mut clock(args, audio.as_ref()), &stop);
+            report_audio(audio.as_ref());
             if let (Some(p), Ok(s)) = (&audio, &r) {
                 sync = Some(sync_offsets(
                     p,
@@ -241,7 +243,9 @@ fn sync_offsets(
         .enumerate()
         .filter_map(|(k, at)| {
             let tau = s.start_s + (k + 1) as f64 * period_s + lead_s;
-            let heard = playback.instant_of(tau)?;
+            // The stretch of playback tau was in: after an underrun the rest is heard later,
+            // and the goals sent before it were right for their own stretch.
+            let heard = playback.heard_at(tau)?;
             let offset = if *at >= heard {
                 at.duration_since(heard).as_secs_f64()
             } else {
@@ -250,6 +254,19 @@ fn sync_offsets(
             (tau <= playback.duration_s()).then_some((tau, offset))
         })
         .collect()
+}
+
+/// Says when the sound did not play smoothly: the head followed it, but the listener heard a gap.
+fn report_audio(playback: Option<&Playback>) {
+    let Some(p) = playback else { return };
+    let (jumps, largest_ms) = p.clock_jumps();
+    let errors = p.stream_errors();
+    if jumps > 0 || errors > 0 {
+        eprintln!(
+            "nod speak: the audio clock jumped {jumps} times (largest {largest_ms:.1} ms: \
+             underruns or a stalled device; the head followed the sound), {errors} device errors"
+        );
+    }
 }
 
 fn report_sync(rows: &[(f64, f64)], csv: Option<&Path>) -> Result<()> {
