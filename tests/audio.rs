@@ -316,6 +316,23 @@ pcm.jackout {
 }
 "#;
 
+/// `nod speak`'s goal-arrival − audio-heard offsets (ms) from its sync log, sorted.
+fn sync_log_ms(log: &Path) -> Vec<f64> {
+    let mut v: Vec<f64> = std::fs::read_to_string(log)
+        .expect("sync log")
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .nth(1)
+                .and_then(|x| x.parse().ok())
+                .expect("offset")
+        })
+        .collect();
+    v.sort_by(f64::total_cmp);
+    v
+}
+
 /// Median of `nod speak`'s goal-arrival − audio-heard offsets (ms) with this lead, and what
 /// it printed.
 fn paced_offset_ms(jack: &Jack, dir: &Path, lead_ms: &str) -> (f64, String) {
@@ -332,19 +349,8 @@ fn paced_offset_ms(jack: &Jack, dir: &Path, lead_ms: &str) -> (f64, String) {
         .expect("nod runs");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
-    let mut v: Vec<f64> = std::fs::read_to_string(&log)
-        .expect("sync log")
-        .lines()
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .nth(1)
-                .and_then(|x| x.parse().ok())
-                .expect("offset")
-        })
-        .collect();
+    let v = sync_log_ms(&log);
     assert!(v.len() > 300, "{} setpoints logged", v.len());
-    v.sort_by(f64::total_cmp);
     (v[v.len() / 2], err.into_owned())
 }
 
@@ -367,5 +373,69 @@ fn on_a_paced_device_goals_reach_the_servos_with_the_sound_and_lead_by_the_lead(
     assert!(
         (ahead + 100.0).abs() < 10.0,
         "lead 100 ms: {ahead} ms\n{said}"
+    );
+}
+
+/// The sound device freezes for 300 ms mid-sentence (jackd stopped with SIGSTOP, as a stalled
+/// sound server would): the head waits for the sound, holding its goals and keeping the servos'
+/// watchdog fed, and moves with it again when it resumes.
+#[test]
+fn when_the_sound_freezes_the_head_waits_for_it() {
+    use std::io::BufRead;
+    let _one = serial();
+    let jack = Jack::start("freeze");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let conf = dir.path().join("jack.conf");
+    std::fs::write(&conf, JACK_CONF).expect("conf");
+    let log = dir.path().join("sync.csv");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_nod"))
+        .current_dir(dir.path())
+        .env("ALSA_CONFIG_PATH", &conf)
+        .env("JACK_DEFAULT_SERVER", &jack.name)
+        .args(["speak", "--lead-ms", "0", "--sync-log"])
+        .arg(&log)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("nod runs");
+    let mut lines = std::io::BufReader::new(child.stderr.take().expect("stderr")).lines();
+    let mut said = String::new();
+    for line in lines.by_ref() {
+        let line = line.expect("stderr");
+        said.push_str(&line);
+        said.push('\n');
+        if line.contains("playing") {
+            break;
+        }
+    }
+    // Mid-sentence (the clip is 4 s long), then 300 ms of nothing from the sound device.
+    std::thread::sleep(std::time::Duration::from_millis(1200));
+    let pid = jack.child.id().to_string();
+    let signal = |s: &str| Command::new("kill").args([s, &pid]).status().expect("kill");
+    signal("-STOP");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    signal("-CONT");
+    for line in lines {
+        said.push_str(&line.expect("stderr"));
+        said.push('\n');
+    }
+    assert!(child.wait().expect("nod ends").success(), "{said}");
+    assert!(said.contains("audio clock jumped"), "{said}");
+    let held: u64 = said
+        .split("held the goals for ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no hold reported:\n{said}"));
+    assert!((15..=40).contains(&held), "held {held} periods\n{said}");
+    // Still in sync, by the issue's measures, over every setpoint whose sound's time is known.
+    let v = sync_log_ms(&log);
+    assert!(v.len() > 250, "{} setpoints measured\n{said}", v.len());
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let mut abs: Vec<f64> = v.iter().map(|x| x.abs()).collect();
+    abs.sort_by(f64::total_cmp);
+    let p95 = abs[abs.len() * 95 / 100];
+    assert!(
+        mean.abs() <= 10.0 && p95 <= 20.0,
+        "mean {mean} ms, p95 {p95} ms\n{said}"
     );
 }

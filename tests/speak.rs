@@ -566,3 +566,146 @@ fn ctrl_c_on_nod_speak_eases_out_and_exits_cleanly() {
         "eased to neutral: {last:?}"
     );
 }
+
+/// The simulated head on the real-time clock: its Bus Watchdog counts wall time, as a real
+/// servo's does.
+fn realtime_sim(robot: &Robot) -> Server {
+    let world = World::new(robot.shaper.joints).expect("head");
+    let options = Options {
+        clock: Clock::RealTime,
+        ..Options::default()
+    };
+    Server::start(world, options).expect("simulator")
+}
+
+/// The wall clock, standing still for `stall_s` once loop time reaches `at_s` (as the playback
+/// clock does while the sound stalls). `tell` says so a period at a time; without it the wait
+/// just takes that long (a clock that knows nothing of the watchdog).
+struct Stalling {
+    wall: WallClock,
+    at_s: f64,
+    stall_s: f64,
+    tell: bool,
+}
+
+impl nod::bus::control::Clock for Stalling {
+    fn now_s(&self) -> f64 {
+        let t = self.wall.now_s();
+        if t < self.at_s {
+            t
+        } else {
+            (t - self.stall_s).max(self.at_s)
+        }
+    }
+    fn wait_until(&mut self, t: f64) {
+        let shifted = if t < self.at_s { t } else { t + self.stall_s };
+        self.wall.wait_until(shifted);
+    }
+    fn wait_until_within(&mut self, t: f64, limit_s: f64) -> bool {
+        if !self.tell {
+            self.wait_until(t);
+            return true;
+        }
+        let shifted = if t < self.at_s { t } else { t + self.stall_s };
+        if shifted - self.wall.now_s() > limit_s {
+            self.wall.wait_until(self.wall.now_s() + limit_s);
+            return false;
+        }
+        self.wall.wait_until(shifted);
+        true
+    }
+}
+
+fn watchdogs_fired(server: &Server, robot: &Robot) -> Vec<bool> {
+    let world = server.world();
+    robot
+        .shaper
+        .joints
+        .iter()
+        .map(|j| world.bus().servo(j.id).expect("servo").watchdog_tripped())
+        .collect()
+}
+
+#[test]
+fn while_the_clock_stands_still_the_loop_holds_and_the_watchdog_stays_quiet() {
+    let robot = robot();
+    assert!(robot.bus.watchdog_ms > 0 && robot.bus.watchdog_ms < 300);
+    let server = realtime_sim(&robot);
+    let traj = wild_trajectory();
+    let mut servos = Servos::open(
+        &server.path().display().to_string(),
+        1_000_000,
+        robot.shaper.joints,
+    )
+    .expect("open");
+    let mut clock = Stalling {
+        wall: WallClock::start(),
+        at_s: 1.0,
+        stall_s: 0.3,
+        tell: true,
+    };
+    let stop = AtomicBool::new(false);
+    let s = run(
+        &mut servos,
+        &plan(&robot, &traj, Torque::Hold),
+        &mut clock,
+        &stop,
+    )
+    .expect("a stalled sound is not a fault");
+    // 300 ms at 100 Hz, give or take the period the stall starts in (fewer when sleeps overshoot
+    // on a busy machine).
+    assert!(
+        (20..=31).contains(&s.held_periods),
+        "held {} periods",
+        s.held_periods
+    );
+    assert_eq!(watchdogs_fired(&server, &robot), vec![false; 3]);
+    // Every goal packet sent was taken (a servo the watchdog stopped refuses them).
+    assert_eq!(server.goal_arrivals().len() as u64, s.setpoints);
+    assert_safe(&robot, &s);
+}
+
+#[test]
+fn a_host_silent_for_longer_than_the_watchdog_is_told_and_the_head_stays_safe() {
+    let robot = robot();
+    let server = realtime_sim(&robot);
+    let traj = wild_trajectory();
+    let mut servos = Servos::open(
+        &server.path().display().to_string(),
+        1_000_000,
+        robot.shaper.joints,
+    )
+    .expect("open");
+    let mut clock = Stalling {
+        wall: WallClock::start(),
+        at_s: 1.0,
+        stall_s: 0.3,
+        tell: false,
+    };
+    let stop = AtomicBool::new(false);
+    let e = run(
+        &mut servos,
+        &plan(&robot, &traj, Torque::Hold),
+        &mut clock,
+        &stop,
+    )
+    .expect_err("the servos stopped taking goals");
+    assert!(
+        matches!(e.error, BusError::WatchdogFired { .. }),
+        "{}",
+        e.error
+    );
+    assert!(
+        e.error.to_string().contains("Bus Watchdog fired"),
+        "{}",
+        e.error
+    );
+    assert!(watchdogs_fired(&server, &robot).iter().all(|&f| f));
+    // Found within a few health turns of the silence (health reads every 10 cycles).
+    assert!(
+        e.summary.duration_s < 1.0 + 0.3 + 0.4,
+        "noticed at {} s",
+        e.summary.duration_s
+    );
+    assert_safe(&robot, &e.summary);
+}

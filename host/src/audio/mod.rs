@@ -5,6 +5,7 @@
 //! file is read in bounded chunks, so a file of any length is processed in constant memory.
 
 pub mod capture;
+pub mod clock;
 pub mod playback;
 mod resample;
 mod stamp;

@@ -7,7 +7,7 @@
 //! through a seqlock of atomics.
 
 use super::Resampler;
-use super::stamp::{History, JumpDetector, Stamp};
+use super::stamp::{Callback, Heard, HeardNs, History, JumpDetector, Stamp};
 use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -35,6 +35,36 @@ pub enum PlaybackError {
         /// cpal's message.
         detail: String,
     },
+}
+
+/// When a second of the clip will be heard ([`Playback::due`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Due {
+    /// The device has not called back yet.
+    NotStarted,
+    /// The device has it and will play it then.
+    At(Instant),
+    /// Not handed to the device yet: the next callback will say. The sound handed over so far
+    /// runs out at `runs_out`; `extrapolated` is when it would be heard if playback went on
+    /// steadily.
+    NotHanded {
+        /// When the sound handed over so far has all been heard.
+        runs_out: Instant,
+        /// The latest stamp, extrapolated.
+        extrapolated: Instant,
+    },
+}
+
+/// When a second of the clip was heard ([`Playback::heard_at`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WhenHeard {
+    /// The device has not called back yet.
+    NotStarted,
+    /// Then.
+    At(Instant),
+    /// It was queued in the device when the playback clock jumped: heard on the old time
+    /// (an underrun) or the new one (a frozen device), which the device's stamps do not tell.
+    Ambiguous,
 }
 
 /// A clip playing on an output device.
@@ -184,32 +214,54 @@ impl Playback {
     }
 
     /// Seconds of the clip heard at `at` (negative before it starts; None before the first
-    /// callback).
+    /// callback). Never beyond what was handed to the device: while the sound stalls, so does
+    /// this.
     pub fn position_s(&self, at: Instant) -> Option<f64> {
-        let (frame, heard_ns) = self.stamp.read()?;
+        let h = self.stamp.read()?;
         let now_ns = at.duration_since(self.base).as_nanos() as f64;
-        Some(
-            (frame as f64 + (now_ns - heard_ns as f64) * 1e-9 * f64::from(self.rate))
-                / f64::from(self.rate),
-        )
+        let rate = f64::from(self.rate);
+        let frame = h.frame as f64 + (now_ns - h.heard_ns as f64) * 1e-9 * rate;
+        Some(frame.min(h.end as f64) / rate)
     }
 
-    /// When the clip's second `t_s` is heard (None before the first callback).
+    /// When the clip's second `t_s` is heard, extrapolated from the latest stamp (None before
+    /// the first callback).
     pub fn instant_of(&self, t_s: f64) -> Option<Instant> {
-        let (frame, heard_ns) = self.stamp.read()?;
-        let dt = t_s - frame as f64 / f64::from(self.rate);
-        let ns = heard_ns as f64 + dt * 1e9;
-        Some(self.base + Duration::from_nanos(ns.max(0.0) as u64))
+        let h = self.stamp.read()?;
+        Some(self.instant_from(&h, t_s))
+    }
+
+    fn instant_from(&self, h: &Heard, t_s: f64) -> Instant {
+        let dt = t_s - h.frame as f64 / f64::from(self.rate);
+        let ns = h.heard_ns as f64 + dt * 1e9;
+        self.base + Duration::from_nanos(ns.max(0.0) as u64)
+    }
+
+    /// When the clip's second `t_s` will be heard, as far as the device knows: see [`Due`].
+    pub fn due(&self, t_s: f64) -> Due {
+        let Some(h) = self.stamp.read() else {
+            return Due::NotStarted;
+        };
+        let rate = f64::from(self.rate);
+        if t_s * rate <= h.end as f64 {
+            Due::At(self.instant_from(&h, t_s))
+        } else {
+            Due::NotHanded {
+                runs_out: self.instant_from(&h, h.end as f64 / rate),
+                extrapolated: self.instant_from(&h, t_s),
+            }
+        }
     }
 
     /// When the clip's second `t_s` was heard, from the stamp of the stretch of playback it was
     /// in: unlike [`Playback::instant_of`], right for audio played before an underrun delayed
-    /// the rest (None before the first callback).
-    pub fn heard_at(&self, t_s: f64) -> Option<Instant> {
-        let ns = self
-            .history
-            .heard_ns(t_s * f64::from(self.rate), self.rate)?;
-        Some(self.base + Duration::from_nanos(ns.max(0.0) as u64))
+    /// the rest.
+    pub fn heard_at(&self, t_s: f64) -> WhenHeard {
+        match self.history.heard_ns(t_s * f64::from(self.rate), self.rate) {
+            HeardNs::Unknown => WhenHeard::NotStarted,
+            HeardNs::Ambiguous => WhenHeard::Ambiguous,
+            HeardNs::At(ns) => WhenHeard::At(self.base + Duration::from_nanos(ns.max(0.0) as u64)),
+        }
     }
 
     /// How often the playback clock jumped (underruns, stalls), and the largest jump, ms.
@@ -290,10 +342,21 @@ impl<T: Copy> Feed<T> {
         let l = &self.links;
         let ts = info.timestamp();
         let delay = ts.playback.saturating_duration_since(ts.callback);
-        let heard_ns = (Instant::now().duration_since(l.base) + delay).as_nanos() as u64;
+        let now = Instant::now().duration_since(l.base);
+        let (now_ns, heard_ns) = (now.as_nanos() as u64, (now + delay).as_nanos() as u64);
         let frame = self.next as u64;
-        l.stamp.publish(frame, heard_ns);
-        self.jumps.note(&l.history, frame, heard_ns, l.rate_hz);
+        let end = frame + (out.len() / l.channels.max(1)) as u64;
+        l.stamp.publish(Heard {
+            frame,
+            end,
+            heard_ns,
+        });
+        let at = Callback {
+            frame,
+            heard_ns,
+            now_ns,
+        };
+        self.jumps.note(&l.history, at, l.rate_hz);
         for samples in out.chunks_mut(l.channels.max(1)) {
             let v = self.pcm.get(self.next).copied().unwrap_or(silence);
             samples.fill(v);
@@ -301,55 +364,6 @@ impl<T: Copy> Feed<T> {
         }
         if self.next >= self.pcm.len() {
             l.finished.store(true, Ordering::Release);
-        }
-    }
-}
-
-/// If the device has not called back by then, the clock runs on the wall clock instead of
-/// waiting forever (a stalled device must not freeze the head mid-motion).
-const FIRST_CALLBACK_WAIT: Duration = Duration::from_secs(2);
-
-/// The control loop's clock from a playing clip: loop time = seconds of the clip heard.
-pub struct PlaybackClock<'a> {
-    playback: &'a Playback,
-    created: Instant,
-}
-
-impl<'a> PlaybackClock<'a> {
-    /// Follows `playback`.
-    pub fn new(playback: &'a Playback) -> Self {
-        Self {
-            playback,
-            created: Instant::now(),
-        }
-    }
-}
-
-impl crate::bus::control::Clock for PlaybackClock<'_> {
-    fn now_s(&self) -> f64 {
-        self.playback
-            .position_s(Instant::now())
-            .unwrap_or(0.0)
-            .max(0.0)
-    }
-
-    fn wait_until(&mut self, t_s: f64) {
-        // Before the first callback there is no mapping yet: wait for it, for a while.
-        let deadline = loop {
-            match self.playback.instant_of(t_s) {
-                Some(i) => break i,
-                None if self.created.elapsed() > FIRST_CALLBACK_WAIT => {
-                    break self.created
-                        + FIRST_CALLBACK_WAIT
-                        + Duration::from_secs_f64(t_s.max(0.0));
-                }
-                None => std::thread::sleep(Duration::from_millis(1)),
-            }
-        };
-        let mut clock = crate::bus::control::WallClock::start();
-        let now = Instant::now();
-        if let Some(left) = deadline.checked_duration_since(now) {
-            clock.wait_until(left.as_secs_f64());
         }
     }
 }
@@ -388,13 +402,18 @@ mod tests {
         });
         // Interleaved stereo: each frame carries the sample on both channels.
         assert_eq!(&out[..4], &[256, 256, 257, 257]);
-        let (frame, heard_ns) = stamp.read().expect("published");
+        let Heard {
+            frame,
+            end,
+            heard_ns,
+        } = stamp.read().expect("published");
         assert_eq!(frame, 256, "the second callback started at frame 256");
+        assert_eq!(end, 512, "and handed 256 frames to the device");
         // Heard 20 ms (playback − callback) after the callback ran.
         assert!(heard_ns >= 20_000_000, "{heard_ns}");
         assert!(
-            history.heard_ns(0.0, 16_000).is_some(),
-            "the first stretch is kept"
+            matches!(history.heard_ns(256.0, 16_000), HeardNs::At(_)),
+            "the latest stretch is kept"
         );
         assert!(!finished.load(Ordering::Acquire));
         for _ in 0..3 {

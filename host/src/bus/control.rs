@@ -20,6 +20,14 @@ pub trait Clock {
     fn now_s(&self) -> f64;
     /// Returns at `t_s` (or at once if that has passed).
     fn wait_until(&mut self, t_s: f64);
+    /// Like [`Clock::wait_until`], but returns false after about `limit_s` of wall time if
+    /// `t_s` has not come: a clock that follows the sound stands still while the sound does,
+    /// and the loop must keep talking to the servos meanwhile (their Bus Watchdog).
+    fn wait_until_within(&mut self, t_s: f64, limit_s: f64) -> bool {
+        let _ = limit_s;
+        self.wait_until(t_s);
+        true
+    }
 }
 
 impl<C: Clock + ?Sized> Clock for Box<C> {
@@ -28,6 +36,9 @@ impl<C: Clock + ?Sized> Clock for Box<C> {
     }
     fn wait_until(&mut self, t_s: f64) {
         (**self).wait_until(t_s);
+    }
+    fn wait_until_within(&mut self, t_s: f64, limit_s: f64) -> bool {
+        (**self).wait_until_within(t_s, limit_s)
     }
 }
 
@@ -52,17 +63,21 @@ impl Clock for WallClock {
     }
 
     fn wait_until(&mut self, t_s: f64) {
-        let deadline = self.start + Duration::from_secs_f64(t_s.max(0.0));
-        loop {
-            let now = Instant::now();
-            let Some(left) = deadline.checked_duration_since(now) else {
-                return;
-            };
-            if left > Duration::from_micros(500) {
-                std::thread::sleep(left - Duration::from_micros(300));
-            } else {
-                std::hint::spin_loop();
-            }
+        sleep_until(self.start + Duration::from_secs_f64(t_s.max(0.0)));
+    }
+}
+
+/// Returns at `deadline`: sleeps, then spins the last stretch (thread sleeps overshoot).
+pub fn sleep_until(deadline: Instant) {
+    loop {
+        let now = Instant::now();
+        let Some(left) = deadline.checked_duration_since(now) else {
+            return;
+        };
+        if left > Duration::from_micros(500) {
+            std::thread::sleep(left - Duration::from_micros(300));
+        } else {
+            std::hint::spin_loop();
         }
     }
 }
@@ -181,6 +196,10 @@ pub struct Summary {
     pub peak_temperature_c: [u8; 3],
     /// Largest |Present Current| (Present Load on the XL430) seen per joint, raw units.
     pub peak_current_raw: [u16; 3],
+    /// Control periods the loop held its last goals, waiting for a clock that stood still (the
+    /// sound stalled or had not started), reading present positions to keep the servos'
+    /// watchdog fed.
+    pub held_periods: u64,
 }
 
 impl Summary {
@@ -217,6 +236,7 @@ fn joint_of(servos: &Servos, e: &BusError) -> Option<usize> {
     let id = match e {
         BusError::Silent { id, .. }
         | BusError::Hardware { id, .. }
+        | BusError::WatchdogFired { id, .. }
         | BusError::Damaged { id, .. }
         | BusError::Protocol { id, .. }
         | BusError::WrongModel { id, .. } => *id,
@@ -302,7 +322,17 @@ pub fn run_with(
     loop {
         k += 1;
         let t = k as f64 * dt;
-        clock.wait_until(t0 + t);
+        // Holding, not sleeping: silence on the bus longer than the watchdog would stop the
+        // servos for good. A read changes no goal (each goal packet stays one setpoint). Each
+        // false return took a period of wall time, and a clock must not stand still forever
+        // (the playback clock falls back to the wall clock), so even Ctrl-C waits here: an
+        // ease-out run faster than real time would break the shaper's speed limits.
+        while !clock.wait_until_within(t0 + t, dt) {
+            summary.held_periods += 1;
+            if let Err(e @ BusError::PortGone(_)) = servos.present() {
+                return Err(fail(e, summary, None, servos));
+            }
+        }
         let end = targets.end_s();
         let budget = end + tail;
         let wants_stop = stop.load(Ordering::Relaxed) && !stopping;
@@ -347,9 +377,19 @@ pub fn run_with(
         }
         let checked = servos.present().and_then(|(p, alerts)| {
             last_present = to_degrees(servos, p).map(|d| f64::from(d.0));
-            // The slow-rate reads take turns, so no cycle carries more than one of them.
+            // The slow-rate reads take turns, so no cycle carries more than one of them. An armed
+            // watchdog takes every other temperature turn: a servo it stopped refuses goals
+            // without a word (Sync Write has no reply), so it must be asked.
             let every = u64::from(plan.health_every.max(2));
-            if k.is_multiple_of(every) {
+            let watchdog_turn = plan.watchdog_ms > 0 && (k / every) % 2 == 1;
+            if k.is_multiple_of(every) && watchdog_turn {
+                if let Some(i) = servos.watchdog_fired()? {
+                    return Err(BusError::WatchdogFired {
+                        id: ids[i],
+                        axis: nod_core::Axis::ALL[i].name(),
+                    });
+                }
+            } else if k.is_multiple_of(every) {
                 let t = servos.temperatures()?;
                 for (peak, t) in summary.peak_temperature_c.iter_mut().zip(t) {
                     *peak = (*peak).max(t);

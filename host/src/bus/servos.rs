@@ -71,6 +71,18 @@ pub enum BusError {
         /// Hardware Error Status.
         status: u8,
     },
+    /// A servo's Bus Watchdog fired: nod was silent on the bus for longer than it allows, and
+    /// the servo now holds its position and refuses goals.
+    #[error(
+        "servo {id} ({axis}): its Bus Watchdog fired (nod was silent on the bus for longer than \
+         robot.toml's watchdog_ms); it holds its position and refuses goals until re-armed"
+    )]
+    WatchdogFired {
+        /// Its ID.
+        id: u8,
+        /// Its joint.
+        axis: &'static str,
+    },
     /// A servo's reply arrived damaged (bad CRC, wrong ID or length), also on the retry.
     #[error("servo {id} ({axis}): damaged reply: {detail}")]
     Damaged {
@@ -261,6 +273,12 @@ impl Servos {
     pub fn temperatures(&mut self) -> Result<[u8; 3], BusError> {
         let (d, _) = self.sync_read_block::<1>(addr::PRESENT_TEMPERATURE)?;
         Ok(d.map(|b| b[0]))
+    }
+
+    /// The first joint whose Bus Watchdog has fired (it reads −1 then).
+    pub fn watchdog_fired(&mut self) -> Result<Option<usize>, BusError> {
+        let (d, _) = self.sync_read_block::<1>(addr::BUS_WATCHDOG)?;
+        Ok(d.iter().position(|b| b[0] == 0xFF))
     }
 
     /// One Sync Write of goal positions to the joints marked `active`.

@@ -8,7 +8,8 @@ use super::render::render;
 use super::sim::world_for;
 use anyhow::{Context, Result, bail};
 use nod::audio::WavReader;
-use nod::audio::playback::{Playback, PlaybackClock};
+use nod::audio::clock::PlaybackClock;
+use nod::audio::playback::{Playback, WhenHeard};
 use nod::bus::control::{Clock, Plan, RunError, StepClock, Summary, WallClock, run};
 use nod::bus::port;
 use nod::bus::servos::Servos;
@@ -113,6 +114,12 @@ fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
         },
         if s.interrupted { " (interrupted)" } else { "" }
     );
+    if s.held_periods > 0 {
+        eprintln!(
+            "nod speak: held the goals for {} control periods while the sound stood still",
+            s.held_periods
+        );
+    }
     let temps = s
         .peak_temperature_c
         .iter()
@@ -229,31 +236,49 @@ pub fn run_cmd(args: &Args) -> Result<()> {
 
 /// Per setpoint: (audio time its target was taken at, when its goal arrived − when that audio
 /// was heard, seconds). With a lead L the goal is meant to arrive L early.
+struct SyncRows {
+    rows: Vec<(f64, f64)>,
+    /// Setpoints whose audio was queued in the device when its clock jumped (left out).
+    ambiguous: usize,
+}
+
 fn sync_offsets(
     playback: &Playback,
     s: &Summary,
     arrivals: &[std::time::Instant],
     period_s: f64,
     lead_s: f64,
-) -> Vec<(f64, f64)> {
+) -> SyncRows {
     // The first goal packet is the start (goals := present), before the first setpoint.
     let goals = arrivals.get(1..).unwrap_or_default();
-    goals
+    let mut ambiguous = 0;
+    let rows = goals
         .iter()
         .enumerate()
         .filter_map(|(k, at)| {
             let tau = s.start_s + (k + 1) as f64 * period_s + lead_s;
+            if tau > playback.duration_s() {
+                return None;
+            }
             // The stretch of playback tau was in: after an underrun the rest is heard later,
             // and the goals sent before it were right for their own stretch.
-            let heard = playback.heard_at(tau)?;
+            let heard = match playback.heard_at(tau) {
+                WhenHeard::At(i) => i,
+                WhenHeard::Ambiguous => {
+                    ambiguous += 1;
+                    return None;
+                }
+                WhenHeard::NotStarted => return None,
+            };
             let offset = if *at >= heard {
                 at.duration_since(heard).as_secs_f64()
             } else {
                 -heard.duration_since(*at).as_secs_f64()
             };
-            (tau <= playback.duration_s()).then_some((tau, offset))
+            Some((tau, offset))
         })
-        .collect()
+        .collect();
+    SyncRows { rows, ambiguous }
 }
 
 /// Says when the sound did not play smoothly: the head followed it, but the listener heard a gap.
@@ -269,7 +294,8 @@ fn report_audio(playback: Option<&Playback>) {
     }
 }
 
-fn report_sync(rows: &[(f64, f64)], csv: Option<&Path>) -> Result<()> {
+fn report_sync(sync: &SyncRows, csv: Option<&Path>) -> Result<()> {
+    let rows = &sync.rows;
     if let Some(p) = csv {
         let mut text = String::from("audio_s,arrival_minus_heard_ms\n");
         for (t, o) in rows {
@@ -291,6 +317,13 @@ fn report_sync(rows: &[(f64, f64)], csv: Option<&Path>) -> Result<()> {
         v[v.len() / 2],
         abs[(abs.len() - 1) * 95 / 100]
     );
+    if sync.ambiguous > 0 {
+        eprintln!(
+            "nod speak: {} setpoints left out: their sound was queued in the device when its \
+             clock jumped, so when it was heard is not known",
+            sync.ambiguous
+        );
+    }
     Ok(())
 }
 
