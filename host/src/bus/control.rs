@@ -149,7 +149,8 @@ pub struct Plan<'a> {
 
 impl<'a> Plan<'a> {
     /// The plan `robot.toml` describes for `trajectory`: its shaper, torque handling and Bus
-    /// Watchdog; current and temperature at 10 Hz; no lead.
+    /// Watchdog; current at 10 Hz, temperature and (when armed) Bus Watchdog at 5 Hz each; no
+    /// lead.
     pub fn for_robot(robot: &crate::robot::Robot, trajectory: &'a Trajectory) -> Self {
         Self {
             trajectory,
