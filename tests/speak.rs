@@ -626,8 +626,9 @@ fn watchdogs_fired(server: &Server, robot: &Robot) -> Vec<bool> {
         .collect()
 }
 
-#[test]
-fn while_the_clock_stands_still_the_loop_holds_and_the_watchdog_stays_quiet() {
+/// The wild trajectory on the real-time simulated head, its clock standing still for 300 ms
+/// at 1 s (`tell`: as [`Stalling`]).
+fn run_through_a_stall(tell: bool) -> (Robot, Server, Result<Summary, RunError>) {
     let robot = robot();
     assert!(robot.bus.watchdog_ms > 0 && robot.bus.watchdog_ms < 300);
     let server = realtime_sim(&robot);
@@ -642,16 +643,18 @@ fn while_the_clock_stands_still_the_loop_holds_and_the_watchdog_stays_quiet() {
         wall: WallClock::start(),
         at_s: 1.0,
         stall_s: 0.3,
-        tell: true,
+        tell,
     };
     let stop = AtomicBool::new(false);
-    let s = run(
-        &mut servos,
-        &plan(&robot, &traj, Torque::Hold),
-        &mut clock,
-        &stop,
-    )
-    .expect("a stalled sound is not a fault");
+    let plan = plan(&robot, &traj, Torque::Hold);
+    let r = run(&mut servos, &plan, &mut clock, &stop);
+    (robot, server, r)
+}
+
+#[test]
+fn while_the_clock_stands_still_the_loop_holds_and_the_watchdog_stays_quiet() {
+    let (robot, server, r) = run_through_a_stall(true);
+    let s = r.expect("a stalled sound is not a fault");
     // 300 ms at 100 Hz, give or take the period the stall starts in (fewer when sleeps overshoot
     // on a busy machine).
     assert!(
@@ -667,29 +670,8 @@ fn while_the_clock_stands_still_the_loop_holds_and_the_watchdog_stays_quiet() {
 
 #[test]
 fn a_host_silent_for_longer_than_the_watchdog_is_told_and_the_head_stays_safe() {
-    let robot = robot();
-    let server = realtime_sim(&robot);
-    let traj = wild_trajectory();
-    let mut servos = Servos::open(
-        &server.path().display().to_string(),
-        1_000_000,
-        robot.shaper.joints,
-    )
-    .expect("open");
-    let mut clock = Stalling {
-        wall: WallClock::start(),
-        at_s: 1.0,
-        stall_s: 0.3,
-        tell: false,
-    };
-    let stop = AtomicBool::new(false);
-    let e = run(
-        &mut servos,
-        &plan(&robot, &traj, Torque::Hold),
-        &mut clock,
-        &stop,
-    )
-    .expect_err("the servos stopped taking goals");
+    let (robot, server, r) = run_through_a_stall(false);
+    let e = r.expect_err("the servos stopped taking goals");
     assert!(
         matches!(e.error, BusError::WatchdogFired { .. }),
         "{}",
