@@ -70,6 +70,12 @@ fn sim(robot: &Robot, pose_deg: [f64; 3], faults: &str) -> Server {
     Server::start(world, options).expect("simulator")
 }
 
+/// The dynamixel2 client on the simulator's pty.
+fn open(robot: &Robot, server: &Server) -> Servos {
+    let port = server.path().display().to_string();
+    Servos::open(&port, robot.bus.baud_rate, robot.shaper.joints).expect("open")
+}
+
 /// Checks that hold for every run, faulty or not: inside the limits, within the velocity limit
 /// from one setpoint to the next, starting at the present pose.
 fn assert_safe(robot: &Robot, s: &Summary) {
@@ -212,12 +218,7 @@ fn ctrl_c_eases_to_neutral_before_torque_off() {
     let robot = robot();
     let server = sim(&robot, [0.0; 3], "");
     let traj = wild_trajectory();
-    let mut servos = Servos::open(
-        &server.path().display().to_string(),
-        1_000_000,
-        robot.shaper.joints,
-    )
-    .expect("open");
+    let mut servos = open(&robot, &server);
     let stop = AtomicBool::new(false);
     struct StopAt<'a>(StepClock, &'a AtomicBool);
     impl nod::bus::control::Clock for StopAt<'_> {
@@ -633,12 +634,7 @@ fn run_through_a_stall(tell: bool) -> (Robot, Server, Result<Summary, RunError>)
     assert!(robot.bus.watchdog_ms > 0 && robot.bus.watchdog_ms < 300);
     let server = realtime_sim(&robot);
     let traj = wild_trajectory();
-    let mut servos = Servos::open(
-        &server.path().display().to_string(),
-        1_000_000,
-        robot.shaper.joints,
-    )
-    .expect("open");
+    let mut servos = open(&robot, &server);
     let mut clock = Stalling {
         wall: WallClock::start(),
         at_s: 1.0,
