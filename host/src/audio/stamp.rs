@@ -172,45 +172,48 @@ impl History {
     }
 }
 
+/// A jump smaller than this leaves no frame ambiguous: whichever time a queued frame was heard
+/// on, the two differ by less than this (well inside the 10 ms sync goal). JACK reports its
+/// delay in periods (5.3 ms), so larger jitter than that is taken for a real jump.
+pub(super) const AMBIGUOUS_NS: u64 = 10_000_000;
+
 /// The callback's side of the history: the last stamp, to see when the next one jumps.
 #[derive(Debug, Default)]
 pub(super) struct JumpDetector {
     last: Option<(u64, u64)>,
-    /// How much sound was queued ahead of the previous callback's first frame, ns.
-    queued_ns: u64,
 }
 
 impl JumpDetector {
     /// Notes this callback's stamp; records it in `history` when it starts a new stretch.
     ///
-    /// The frames queued in the device when the jump happened are ambiguous: after an underrun
-    /// they were heard on the old time, after a freeze on the new one. How many were queued is
-    /// taken as the larger of what the device reports now and a callback earlier (after a
-    /// freeze, ALSA's JACK plugin reports a full buffer).
+    /// The frames queued in the device ahead of this callback's first frame, as the device
+    /// reports now, are ambiguous after a large jump: after a freeze they were heard on the new
+    /// time; after an underrun the device reports nothing queued, as it had played them all on
+    /// the old one.
     pub(super) fn note(&mut self, history: &History, at: Callback, rate_hz: u32) {
         let Callback {
             frame,
             heard_ns,
             now_ns,
         } = at;
-        let jumped = match self.last {
-            None => true,
+        let jump_ns = match self.last {
+            None => None,
             Some((f0, h0)) => {
                 let predicted = h0 as i128
                     + (i128::from(frame) - i128::from(f0)) * 1_000_000_000 / i128::from(rate_hz);
-                (i128::from(heard_ns) - predicted).unsigned_abs() > u128::from(JUMP_NS)
+                Some((i128::from(heard_ns) - predicted).unsigned_abs())
             }
         };
-        let reported = heard_ns.saturating_sub(now_ns);
-        let queued_ns = reported.max(self.queued_ns);
-        self.queued_ns = reported;
-        if jumped {
-            let queued = (u128::from(queued_ns) * u128::from(rate_hz) / 1_000_000_000) as u64;
-            history.push(frame, heard_ns, queued);
-            self.last = Some((frame, heard_ns));
-        }
+        let queued_ns = match jump_ns {
+            Some(j) if j <= u128::from(JUMP_NS) => return,
+            Some(j) if j > u128::from(AMBIGUOUS_NS) => heard_ns.saturating_sub(now_ns),
+            _ => 0,
+        };
+        let queued = (u128::from(queued_ns) * u128::from(rate_hz) / 1_000_000_000) as u64;
+        history.push(frame, heard_ns, queued);
         // Within a stretch the reference stays its first stamp: slow drift accumulates until it
         // too counts as a jump, rather than creeping past unrecorded.
+        self.last = Some((frame, heard_ns));
     }
 }
 
@@ -269,6 +272,33 @@ mod tests {
             h.heard_ns(6400.0, RATE),
             HeardNs::At(400_000_000.0 + 100_000_000.0 + QUEUED_NS as f64)
         );
+    }
+
+    #[test]
+    fn after_an_underrun_or_a_small_jump_no_frame_is_ambiguous() {
+        const QUEUED_NS: u64 = 30_000_000;
+        // (jump at callback 40, what the device reports queued from then on)
+        for (jump_ns, queued_after) in [(100_000_000, 0), (6_000_000, QUEUED_NS)] {
+            let h = History::new();
+            let mut d = JumpDetector::default();
+            for k in 0..60u64 {
+                let now_ns = k * PERIOD_NS + if k >= 40 { jump_ns } else { 0 };
+                let queued = if k >= 40 { queued_after } else { QUEUED_NS };
+                let cb = Callback {
+                    frame: k * PERIOD,
+                    heard_ns: now_ns + queued,
+                    now_ns,
+                };
+                d.note(&h, cb, RATE);
+            }
+            assert_eq!(h.jumps(), 1, "jump {jump_ns}");
+            for frame in [5919.0, 6000.0, 6399.0, 6400.0] {
+                assert!(
+                    matches!(h.heard_ns(frame, RATE), HeardNs::At(_)),
+                    "jump {jump_ns}, frame {frame}"
+                );
+            }
+        }
     }
 
     #[test]
