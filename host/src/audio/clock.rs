@@ -104,7 +104,7 @@ impl Rule {
         let deadline = match (self.wall, due) {
             (Some((at, from_s)), _) => at + Duration::from_secs_f64((t_s - from_s).max(0.0)),
             (None, Due::At(at)) => at,
-            (None, Due::NotHanded { runs_out, .. }) if now > runs_out + STALL_FALLBACK => {
+            (None, Due::NotHanded { runs_out }) if now > runs_out + STALL_FALLBACK => {
                 self.wall = Some((now, t_s));
                 now
             }
@@ -164,10 +164,7 @@ mod tests {
     fn sound_not_yet_handed_over_is_polled_then_held_then_abandoned() {
         let t0 = Instant::now();
         let mut r = Rule::new(t0);
-        let stalled = Due::NotHanded {
-            runs_out: t0,
-            extrapolated: t0 + ms(5),
-        };
+        let stalled = Due::NotHanded { runs_out: t0 };
         assert_eq!(
             r.next(stalled, t0 + ms(1), t0 + ms(10), 1.0, PERIOD),
             Step::Poll

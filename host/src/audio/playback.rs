@@ -44,14 +44,10 @@ pub enum Due {
     NotStarted,
     /// The device has it and will play it then.
     At(Instant),
-    /// Not handed to the device yet: the next callback will say. The sound handed over so far
-    /// runs out at `runs_out`; `extrapolated` is when it would be heard if playback went on
-    /// steadily.
+    /// Not handed to the device yet: the next callback will say.
     NotHanded {
         /// When the sound handed over so far has all been heard.
         runs_out: Instant,
-        /// The latest stamp, extrapolated.
-        extrapolated: Instant,
     },
 }
 
@@ -224,13 +220,6 @@ impl Playback {
         Some(frame.min(h.end as f64) / rate)
     }
 
-    /// When the clip's second `t_s` is heard, extrapolated from the latest stamp (None before
-    /// the first callback).
-    pub fn instant_of(&self, t_s: f64) -> Option<Instant> {
-        let h = self.stamp.read()?;
-        Some(self.instant_from(&h, t_s))
-    }
-
     fn instant_from(&self, h: &Heard, t_s: f64) -> Instant {
         let dt = t_s - h.frame as f64 / f64::from(self.rate);
         let ns = h.heard_ns as f64 + dt * 1e9;
@@ -248,14 +237,13 @@ impl Playback {
         } else {
             Due::NotHanded {
                 runs_out: self.instant_from(&h, h.end as f64 / rate),
-                extrapolated: self.instant_from(&h, t_s),
             }
         }
     }
 
     /// When the clip's second `t_s` was heard, from the stamp of the stretch of playback it was
-    /// in: unlike [`Playback::instant_of`], right for audio played before an underrun delayed
-    /// the rest.
+    /// in: unlike the latest stamp ([`Playback::due`]), right for audio played before an
+    /// underrun delayed the rest.
     pub fn heard_at(&self, t_s: f64) -> WhenHeard {
         match self.history.heard_ns(t_s * f64::from(self.rate), self.rate) {
             HeardNs::Unknown => WhenHeard::NotStarted,

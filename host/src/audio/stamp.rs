@@ -149,8 +149,10 @@ impl History {
             // The first stretch also covers frames before it (negative offsets).
             if i == 0 || f as f64 <= frame {
                 best = Some((f, h));
-            } else if i > 0 && f as f64 - queued <= frame {
+            } else if f as f64 - queued <= frame {
                 return HeardNs::Ambiguous;
+            } else {
+                break; // stretches start at increasing frames
             }
         }
         match best {
@@ -161,7 +163,7 @@ impl History {
 
     /// The largest jump, ms (0 without any): how far one stretch moved against the previous one.
     pub(super) fn largest_jump_ms(&self, rate_hz: u32) -> f64 {
-        let n = self.len.load(Ordering::Acquire).min(HISTORY_LEN);
+        let n = self.len.load(Ordering::Acquire);
         (1..n)
             .map(|i| {
                 let ((f0, h0), (f1, h1)) = (self.entry(i - 1), self.entry(i));

@@ -23,8 +23,7 @@ pub trait Clock {
     /// Like [`Clock::wait_until`], but returns false after about `limit_s` of wall time if
     /// `t_s` has not come: a clock that follows the sound stands still while the sound does,
     /// and the loop must keep talking to the servos meanwhile (their Bus Watchdog).
-    fn wait_until_within(&mut self, t_s: f64, limit_s: f64) -> bool {
-        let _ = limit_s;
+    fn wait_until_within(&mut self, t_s: f64, _limit_s: f64) -> bool {
         self.wait_until(t_s);
         true
     }
@@ -330,6 +329,8 @@ pub fn run_with(
         // ease-out run faster than real time would break the shaper's speed limits.
         while !clock.wait_until_within(t0 + t, dt) {
             summary.held_periods += 1;
+            // Only a lost port ends the hold: any other fault shows again in the next cycle's
+            // reads, which handle it.
             if let Err(e @ BusError::PortGone(_)) = servos.present() {
                 return Err(fail(e, summary, None, servos));
             }

@@ -234,9 +234,10 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     outcome
 }
 
-/// Per setpoint: (audio time its target was taken at, when its goal arrived − when that audio
-/// was heard, seconds). With a lead L the goal is meant to arrive L early.
+/// How the goals lined up with the sound.
 struct SyncRows {
+    /// Per setpoint: (audio time its target was taken at, when its goal arrived − when that
+    /// audio was heard, seconds). With a lead L the goal is meant to arrive L early.
     rows: Vec<(f64, f64)>,
     /// Setpoints whose audio was queued in the device when its clock jumped (left out).
     ambiguous: usize,
