@@ -238,3 +238,232 @@ fn a_three_hour_file_streams_in_bounded_memory() {
     eprintln!("peak RSS {peak_kb} kB over {frames} frames");
     assert!(peak_kb > 0 && peak_kb < 64 * 1024, "peak RSS {peak_kb} kB");
 }
+
+#[test]
+fn huge_float_samples_and_rates_outside_the_range_are_refused() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let spec = |rate| hound::WavSpec {
+        channels: 1,
+        sample_rate: rate,
+        bits_per_sample: 32,
+        sample_format: hound::SampleFormat::Float,
+    };
+    // Finite but absurd: before, 1e38 gave log_energy = inf and NaN predictions with exit 0.
+    let mut samples = vec![0.1f32; 16_000];
+    samples[5_000] = 1e38;
+    write_wav(&d.join("huge.wav"), spec(16_000), &samples);
+    assert_clear_error(
+        &d.join("huge.wav"),
+        d,
+        "frame 5000, channel 0 holds 100000000000000000000000000000000000000, not a finite sample within ±1000",
+    );
+    // Past full scale but plausible (an unnormalised mix) is read, and gives finite features.
+    let loud: Vec<f32> = (0..16_000).map(|i| 3.0 * (i as f32 * 0.05).sin()).collect();
+    write_wav(&d.join("loud.wav"), spec(16_000), &loud);
+    let (out, written) = run_to_file(&d.join("loud.wav"), d);
+    assert!(
+        out.status.success() && written,
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (_, rows) = parse_csv(&std::fs::read_to_string(d.join("out.csv")).expect("csv"));
+    assert!(rows.iter().flatten().all(|v| v.is_finite()));
+    std::fs::remove_file(d.join("out.csv")).expect("rm");
+    for rate in [1, 7, 7_999, 384_001] {
+        let name = format!("rate{rate}.wav");
+        std::fs::write(d.join(&name), wav_bytes(1, 1, rate, 16, 4, &[0, 0, 0, 0])).expect("write");
+        assert_clear_error(
+            &d.join(&name),
+            d,
+            &format!("the sample rate is {rate} Hz; nod reads 8000..=384000 Hz"),
+        );
+    }
+}
+
+#[test]
+fn a_failing_run_prints_nothing_on_standard_output() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let mut samples = vec![0.1f32; 40_000];
+    samples[30_000] = f32::NAN;
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: 16_000,
+        bits_per_sample: 32,
+        sample_format: hound::SampleFormat::Float,
+    };
+    write_wav(&d.join("nan.wav"), spec, &samples);
+    let out = nod(&["features", d.join("nan.wav").to_str().expect("path")]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        out.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+}
+
+/// Runs nod in an empty folder (no robot.toml), expecting exit status 1; returns stderr.
+fn fails_in_empty_dir(args: &[&str]) -> String {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_nod"))
+        .args(args)
+        .current_dir(dir.path())
+        .output()
+        .expect("nod runs");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_ne!(
+        out.status.code(),
+        Some(0),
+        "{args:?} must not succeed: {err}"
+    );
+    assert_ne!(out.status.code(), Some(101), "{args:?} panicked: {err}");
+    err
+}
+
+#[test]
+fn a_given_port_or_robot_file_is_honoured_or_refused_never_replaced() {
+    // Before: with no robot.toml these scanned and moved the simulated head, exit 0.
+    for cmd in [
+        vec!["scan", "--port", "/dev/ttyNONEXIST"],
+        vec!["jog", "pitch", "--to", "5", "--port", "/dev/ttyNONEXIST"],
+        vec!["config", "apply", "--port", "/dev/ttyNONEXIST"],
+        vec!["speak", "--no-audio", "--port", "/dev/ttyNONEXIST"],
+    ] {
+        let err = fails_in_empty_dir(&cmd);
+        assert!(
+            err.contains("/dev/ttyNONEXIST: cannot open the serial port"),
+            "{cmd:?}: {err}"
+        );
+    }
+    for cmd in [
+        vec!["config", "check", "--robot", "typo.toml"],
+        vec!["speak", "--no-audio", "--robot", "typo.toml"],
+        vec!["scan", "--robot", "typo.toml"],
+        vec!["limits", "x.csv", "--robot", "typo.toml"],
+        vec!["sim", "--robot", "typo.toml"],
+    ] {
+        let err = fails_in_empty_dir(&cmd);
+        assert!(err.contains("typo.toml: No such file"), "{cmd:?}: {err}");
+    }
+    let err = fails_in_empty_dir(&["scan", "--sim", "--port", "/dev/ttyUSB0"]);
+    assert!(err.contains("cannot be used with"), "{err}");
+}
+
+#[test]
+fn flags_that_would_do_nothing_are_refused() {
+    for (cmd, needle) in [
+        (
+            vec!["jog", "pitch", "--to", "NaN"],
+            "NaN is not a finite angle",
+        ),
+        (
+            vec!["jog", "pitch", "--step", "inf"],
+            "inf is not a finite angle",
+        ),
+        (
+            vec!["speak", "--no-audio", "--lead-ms", "10"],
+            "'--no-audio' cannot be used with '--lead-ms <MS>'",
+        ),
+        (
+            vec!["speak", "--no-audio", "--audio-device", "x"],
+            "cannot be used with '--audio-device <NAME>'",
+        ),
+        (
+            vec!["speak", "--lockstep", "--sync-log", "s.csv"],
+            "cannot be used with '--sync-log <CSV>'",
+        ),
+        (
+            vec!["limits", "t.csv", "--model", "m.json"],
+            "not used: t.csv is a trajectory, not speech",
+        ),
+    ] {
+        let err = fails_in_empty_dir(&cmd);
+        assert!(err.contains(needle), "{cmd:?}: {err}");
+    }
+}
+
+#[test]
+fn lockstep_says_the_sound_is_not_played() {
+    let out = nod(&["speak", "--lockstep"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("--lockstep runs faster than real time: the sound is not played"),
+        "{err}"
+    );
+}
+
+#[test]
+fn telemetry_far_in_the_future_or_going_back_is_refused_before_rendering() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let head = "time_s,pitch_goal_deg,yaw_goal_deg,roll_goal_deg,pitch_deg,yaw_deg,roll_deg\n";
+    for (body, needle) in [
+        (
+            "0,0,0,0,0,0,0\n10000000,0,0,0,1,1,1\n",
+            "line 3: time 10000000 s is more than 14400 s",
+        ),
+        (
+            "1,0,0,0,0,0,0\n0.5,0,0,0,1,1,1\n",
+            "line 3: time 0.5 goes back",
+        ),
+    ] {
+        let t = dir.path().join("t.csv");
+        std::fs::write(&t, format!("{head}{body}")).expect("csv");
+        let mp4 = dir.path().join("o.mp4");
+        let out = nod(&[
+            "render",
+            t.to_str().expect("p"),
+            "-o",
+            mp4.to_str().expect("p"),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(err.contains(needle), "{needle}: {err}");
+        assert!(!mp4.exists());
+    }
+}
+
+#[test]
+fn nod_limits_on_short_or_far_reaching_input_reports_or_refuses_without_panicking() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let head = "time_s,pitch_deg,yaw_deg,roll_deg\n";
+    for rows in [1usize, 30, 49] {
+        let body: String = (0..rows)
+            .map(|i| format!("{},1,2,3\n", i as f64 * 0.01))
+            .collect();
+        let t = dir.path().join(format!("r{rows}.csv"));
+        std::fs::write(&t, format!("{head}{body}")).expect("csv");
+        let out = nod(&["limits", t.to_str().expect("p")]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{rows} rows: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // A still input has no delay: "—", not the window's edge (500.0 ms).
+        assert_eq!(text.matches('—').count(), 3, "{rows} rows: {text}");
+    }
+    for wav in [0usize, 1] {
+        let w = dir.path().join(format!("w{wav}.wav"));
+        std::fs::write(
+            &w,
+            wav_bytes(1, 1, 16_000, 16, 2 * wav as u32, &vec![0; 2 * wav]),
+        )
+        .expect("wav");
+        let out = nod(&["limits", w.to_str().expect("p")]);
+        assert_ne!(
+            out.status.code(),
+            Some(101),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let t = dir.path().join("far.csv");
+    std::fs::write(&t, format!("{head}0,1,2,3\n1e9,1,2,3\n")).expect("csv");
+    let out = nod(&["limits", t.to_str().expect("p")]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("line 3: time_s = 1000000000 is outside")
+    );
+}

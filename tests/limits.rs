@@ -21,7 +21,7 @@ fn config_init_writes_the_default_and_does_not_overwrite() {
     let again = nod(&["config", "init", "-o", s(&path)]);
     assert_eq!(again.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&again.stderr).contains("use --force"));
-    let check = nod(&["config", "check", s(&path)]);
+    let check = nod(&["config", "check", "--robot", s(&path)]);
     let text = String::from_utf8_lossy(&check.stdout);
     assert!(
         check.status.success() && text.contains("yaw") && text.contains("ID   1 XM430-W350"),
@@ -55,6 +55,11 @@ fn a_bad_robot_toml_is_refused_naming_the_key() {
             "joints.roll.max_velocity_deg_s = 900 is outside the allowed range 1..=276",
         ),
         ("ease_s = 1.5", "ease_s = \"slow\"", "ease_s"),
+        (
+            "zero_offset_ticks = 2048",
+            "zero_offset_ticks = 0",
+            "joints.pitch.min_deg = -25 is outside the allowed range 0..=359.9",
+        ),
     ] {
         let robot = dir.path().join("robot.toml");
         std::fs::write(&robot, nod::robot::DEFAULT_TOML.replacen(from, to, 1)).expect("toml");
@@ -95,8 +100,6 @@ fn any_trajectory_is_shaped_inside_the_limits() {
     let out = nod(&[
         "limits",
         s(&traj),
-        "--robot",
-        "/nonexistent/robot.toml",
         "-o",
         s(&shaped),
         "--json",
@@ -160,9 +163,14 @@ fn any_trajectory_is_shaped_inside_the_limits() {
                 .is_finite(),
             "{axis}"
         );
-        assert!(
+        // Pitch follows within the 500 ms window despite the NaN rows; yaw and roll are driven
+        // far past their limits (±80° and ±30° square waves, 1e30), so their correlation
+        // peaks on the window's edge: no delay is defined there, and none is reported.
+        assert_eq!(
             a["delay_ms"].as_f64().is_some(),
-            "{axis}: delay measured despite NaN rows"
+            axis == "pitch",
+            "{axis}: {}",
+            a["delay_ms"]
         );
     }
     assert!(
@@ -176,12 +184,7 @@ fn any_trajectory_is_shaped_inside_the_limits() {
 
 #[test]
 fn speech_in_gives_a_report_with_a_measured_delay() {
-    let out = nod(&[
-        "limits",
-        s(&sample_wav()),
-        "--robot",
-        "/nonexistent/robot.toml",
-    ]);
+    let out = nod(&["limits", s(&sample_wav())]);
     assert!(
         out.status.success(),
         "{}",

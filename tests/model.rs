@@ -365,13 +365,13 @@ fn damaged_model_files_are_refused_clearly() {
         ("empty", String::new(), "not a readable model file"),
         (
             "other version",
-            edit(&|m| m["version"] = 2.into()),
-            "is not nod-model version 1",
+            edit(&|m| m["version"] = 1.into()),
+            "is not nod-model version 2",
         ),
         (
             "other format",
             edit(&|m| m["format"] = "onnx".into()),
-            "format onnx version 1 is not nod-model",
+            "format onnx version 2 is not nod-model",
         ),
         (
             "nan weight",
@@ -381,14 +381,40 @@ fn damaged_model_files_are_refused_clearly() {
         (
             "edited weight",
             edit(&|m| m["weights"][7] = 0.5.into()),
-            "do not match their checksum",
+            "does not match its checksum",
+        ),
+        // Anything outside the weights is covered by the checksum too.
+        (
+            "edited output scale",
+            edit(&|m| m["normalisation"]["output_std"][0] = 1e30.into()),
+            "does not match its checksum",
+        ),
+        (
+            "edited input scale",
+            edit(&|m| m["normalisation"]["input_std"][3] = 2.0.into()),
+            "does not match its checksum",
+        ),
+        (
+            "edited front end",
+            edit(&|m| m["features"]["front_end"] = "prosody".into()),
+            "does not match its checksum",
+        ),
+        (
+            "edited provenance",
+            edit(&|m| m["training"]["seed"] = 12345.into()),
+            "does not match its checksum",
+        ),
+        (
+            "overflowing hidden layer",
+            edit(&|m| m["architecture"]["hidden"] = (1u64 << 62).into()),
+            "does not match its checksum",
         ),
         (
             "wrong size",
             edit(&|m| {
                 m["weights"].as_array_mut().expect("weights").pop();
             }),
-            "weights, a 42-80-3 network has",
+            "does not match its checksum",
         ),
         (
             "hidden layer claimed by a linear readout",
@@ -399,12 +425,7 @@ fn damaged_model_files_are_refused_clearly() {
                 m["architecture"]["hidden_activation"] = "tanh".into();
                 serde_json::to_string(&m).expect("json")
             },
-            "activations tanh/linear are not none/linear",
-        ),
-        (
-            "bad normalisation",
-            edit(&|m| m["normalisation"]["input_std"][3] = 0.0.into()),
-            "non-positive deviations",
+            "does not match its checksum",
         ),
     ];
     for (what, text, needle) in cases {
@@ -448,4 +469,70 @@ fn leave_one_speaker_out_holds_out_every_clip_of_the_speaker() {
         .find(|m| m["name"] == "linear")
         .expect("the linear readout is evaluated");
     assert!(linear["r_pitch"].as_f64().is_some(), "{linear}");
+}
+
+#[test]
+fn a_given_model_on_a_corpus_without_a_manifest_is_scored_on_the_models_statistics() {
+    let dir = tempfile::tempdir().expect("tmp");
+    synthetic_corpus(dir.path(), false);
+    let json = dir.path().join("t.json");
+    let model = root().join("assets/model/nod-default.json");
+    run_ok(&[
+        "eval",
+        "--corpus",
+        s(dir.path()),
+        "--model",
+        s(&model),
+        "--json",
+        s(&json),
+    ]);
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&json).expect("json")).expect("parse");
+    assert_eq!(v["clips"], 3);
+    for m in v["methods"].as_array().expect("methods") {
+        // Before: MSE ≈ 1e13 (a zero deviation) and NaN random baselines.
+        let mse = m["mse"].as_f64().unwrap_or(f64::NAN);
+        assert!(mse.is_finite() && mse < 100.0, "{}: mse {mse}", m["name"]);
+        assert!(
+            m["cca"].as_f64().is_some_and(f64::is_finite) || m["name"] == "still",
+            "{m}"
+        );
+    }
+}
+
+#[test]
+fn a_manifest_is_read_strictly() {
+    let cases = [
+        (
+            "clip\tspeaker\tsplit\nplain\ta\ttrain\nquiet\ta\ttrain\nreversed\ta\ttest\nghost\tb\ttest\n",
+            "clip ghost is listed but",
+        ),
+        (
+            "clip\tspeaker\tsplit\nplain\ta\ttrain\nplain\ta\ttest\nquiet\ta\ttrain\nreversed\ta\ttest\n",
+            "line 3: clip plain is listed twice",
+        ),
+        (
+            "clip\tspeaker\tsplit\nplain\ta\ttrain\nquiet\ta\ttrain\nreversed\ta\ttrain\n",
+            "MANIFEST.tsv marks no clip `test`",
+        ),
+        (
+            "clip\tspeaker\tsplit\nplain\ta\ttrain\nquiet\t\ttrain\nreversed\ta\ttest\n",
+            "line 3: clip quiet has no speaker",
+        ),
+        ("clip\tspeaker\n", "needs `clip` and `split` columns"),
+    ];
+    let dir = tempfile::tempdir().expect("tmp");
+    synthetic_corpus(dir.path(), false);
+    let model = root().join("assets/model/nod-default.json");
+    for (manifest, needle) in cases {
+        std::fs::write(dir.path().join("MANIFEST.tsv"), manifest).expect("manifest");
+        let err = run_err(&["eval", "--corpus", s(dir.path()), "--model", s(&model)]);
+        assert!(err.contains(needle), "{needle}: {err}");
+    }
+    // A manifest that is there but cannot be read is an error, not the absence of one.
+    let m = dir.path().join("MANIFEST.tsv");
+    std::fs::remove_file(&m).expect("rm");
+    std::fs::create_dir(&m).expect("a folder where the file should be");
+    let err = run_err(&["eval", "--corpus", s(dir.path()), "--model", s(&model)]);
+    assert!(err.contains("MANIFEST.tsv: cannot be read"), "{err}");
 }

@@ -687,3 +687,43 @@ fn a_host_silent_for_longer_than_the_watchdog_is_told_and_the_head_stays_safe() 
     );
     assert_safe(&robot, &e.summary);
 }
+
+#[test]
+fn servos_that_would_refuse_the_goals_are_named_before_anything_moves() {
+    let robot = robot();
+    let server = sim(&robot, [0.0; 3], "");
+    let mut servos = open(&robot, &server);
+    servos
+        .check_ready()
+        .expect("factory settings take every goal");
+    let pitch = robot.shaper.joints[0].id;
+    // A Min Position Limit above robot.toml's min_deg: the servo would drop those goals
+    // without a reply, so the run must not start.
+    servos
+        .write(pitch, addr::MIN_POSITION_LIMIT, &2000i32.to_le_bytes())
+        .expect("EEPROM write with torque off");
+    let e = servos
+        .check_ready()
+        .expect_err("limits narrower than robot.toml's");
+    assert!(
+        matches!(e, BusError::NotConfigured { id, .. } if id == pitch),
+        "{e}"
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains("(pitch): its Position Limits are 2000..4095 ticks")
+            && text.contains("nod config apply"),
+        "{text}"
+    );
+    servos
+        .write(pitch, addr::MIN_POSITION_LIMIT, &0i32.to_le_bytes())
+        .expect("write");
+    servos
+        .write(pitch, addr::OPERATING_MODE, &[1])
+        .expect("velocity mode");
+    let text = servos.check_ready().expect_err("velocity mode").to_string();
+    assert!(
+        text.contains("Operating Mode is 1, not position control"),
+        "{text}"
+    );
+}

@@ -8,9 +8,11 @@ pub mod bus;
 pub mod corpus;
 pub mod eval;
 pub mod features;
+pub mod files;
 pub mod live;
 pub mod model;
 pub mod motion;
+pub mod pipeline;
 pub mod plot;
 pub mod robot;
 

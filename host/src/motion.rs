@@ -5,6 +5,8 @@ use crate::corpus::{Angles, Bracket, bracket, lerp};
 use nod_core::shaper::{Config, Phase, Shaper};
 use nod_core::units::Degrees;
 
+pub mod file;
+
 /// Head angles at 100 Hz with the speech activity at each frame.
 #[derive(Debug, Clone, Default)]
 pub struct Trajectory {
@@ -43,12 +45,19 @@ pub struct Shaped {
     pub stop_index: usize,
 }
 
-/// Shapes `traj` from the `present` pose, then eases out to neutral.
+/// Shapes `traj` from the `present` pose, then eases out to neutral. Work is bounded: a
+/// trajectory is shaped for at most [`file::MAX_DURATION_S`].
 pub fn shape(traj: &Trajectory, cfg: &Config, present: Angles) -> Shaped {
     let mut s = Shaper::new(*cfg);
     let dt = f64::from(s.dt());
     s.start(0.0, present.map(Degrees));
-    let end = traj.time_s.last().copied().unwrap_or(0.0);
+    let end = traj
+        .time_s
+        .last()
+        .copied()
+        .filter(|t| t.is_finite())
+        .unwrap_or(0.0)
+        .clamp(0.0, file::MAX_DURATION_S);
     let mut out = Shaped::default();
     let mut i = 0u64;
     loop {
@@ -89,6 +98,10 @@ pub struct AxisReport {
     pub delay_ms: Option<f64>,
 }
 
+/// Below this range of motion (degrees, end to end) an input axis counts as still, and the
+/// shaper's delay on it is undefined.
+pub const MIN_MOVEMENT_DEG: f64 = 0.01;
+
 /// Peak speed and acceleration by finite differences, skipping non-finite samples.
 fn peaks(x: &[f64], dt: f64) -> (f64, f64) {
     let v: Vec<f64> = x.windows(2).map(|w| (w[1] - w[0]) / dt).collect();
@@ -103,10 +116,10 @@ fn peaks(x: &[f64], dt: f64) -> (f64, f64) {
 /// Pearson correlation of `a` against `b` delayed by `lag`, over pairs where both are finite
 /// (non-finite inputs are held by the shaper, not followed).
 fn correlation_at(a: &[f64], b: &[f64], lag: usize) -> f64 {
-    let n = a.len().min(b.len()).saturating_sub(lag);
+    let n = a.len().min(b.len().saturating_sub(lag));
     let pairs: Vec<(f64, f64)> = a[..n]
         .iter()
-        .zip(&b[lag..lag + n])
+        .zip(b.iter().skip(lag))
         .filter(|(p, q)| p.is_finite() && q.is_finite())
         .map(|(p, q)| (*p, *q))
         .collect();
@@ -122,7 +135,9 @@ fn correlation_at(a: &[f64], b: &[f64], lag: usize) -> f64 {
         sxx += (p - mx).powi(2);
         syy += (q - my).powi(2);
     }
-    if sxx > 0.0 && syy > 0.0 {
+    // Below this variance (deg²) a series is flat up to rounding, and its correlation noise.
+    const FLAT: f64 = 1e-9;
+    if sxx > FLAT * m as f64 && syy > FLAT * m as f64 {
         sxy / (sxx * syy).sqrt()
     } else {
         f64::NAN
@@ -131,7 +146,22 @@ fn correlation_at(a: &[f64], b: &[f64], lag: usize) -> f64 {
 
 /// Delay of `output` behind `input` (same sampling `dt`): the lag of the largest correlation
 /// within 0..=500 ms, refined to a fraction of a sample by a parabola through its neighbours.
+///
+/// `None` when no delay is defined: the input does not move (less than
+/// [`MIN_MOVEMENT_DEG`] from end to end), too few samples overlap, or the peak lies on the
+/// search window's far edge (the true delay, if any, is longer than the window).
 pub fn delay_ms(input: &[f64], output: &[f64], dt: f64) -> Option<f64> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return None;
+    }
+    let finite = input.iter().copied().filter(|x| x.is_finite());
+    let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+        (lo.min(x), hi.max(x))
+    });
+    // Also true when no sample is finite (hi - lo is then -inf).
+    if hi - lo < MIN_MOVEMENT_DEG {
+        return None;
+    }
     let max_lag = (0.5 / dt) as usize;
     let c: Vec<f64> = (0..=max_lag)
         .map(|l| correlation_at(input, output, l))
@@ -141,7 +171,10 @@ pub fn delay_ms(input: &[f64], output: &[f64], dt: f64) -> Option<f64> {
         .enumerate()
         .filter(|(_, v)| v.is_finite())
         .max_by(|a, b| a.1.total_cmp(b.1))?;
-    let frac = if best > 0 && best < max_lag {
+    if best == max_lag {
+        return None;
+    }
+    let frac = if best > 0 {
         let (l, r) = (c[best - 1], c[best + 1]);
         let d = l - 2.0 * peak + r;
         if d < 0.0 { 0.5 * (l - r) / d } else { 0.0 }
@@ -201,5 +234,56 @@ mod tests {
         let d = delay_ms(&x, &shifted, 0.01).expect("delay");
         assert!((d - 30.0).abs() < 1.0, "{d}");
         assert!(delay_ms(&x, &x, 0.01).expect("delay").abs() < 0.5);
+    }
+
+    #[test]
+    fn no_delay_is_defined_for_short_flat_or_out_of_window_input() {
+        // Shorter than the 500 ms window: no panic; a delay where enough samples overlap.
+        for n in [0, 1, 9, 30, 49, 50, 51] {
+            let x: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+            let d = delay_ms(&x, &x, 0.01);
+            assert_eq!(d.is_some(), n >= 10, "{n} samples: {d:?}");
+        }
+        let flat = vec![5.0; 500];
+        let ramp: Vec<f64> = (0..500).map(|i| f64::from(i) * 1e-3).collect();
+        assert_eq!(delay_ms(&flat, &ramp, 0.01), None);
+        assert_eq!(delay_ms(&ramp, &flat, 0.01), None);
+        // A 1 s delay is outside the 500 ms window: the peak sits on its edge.
+        let x: Vec<f64> = (0..2000).map(|i| (f64::from(i) * 0.01).sin()).collect();
+        let late: Vec<f64> = std::iter::repeat_n(0.0, 100)
+            .chain(x.iter().copied())
+            .collect();
+        assert_eq!(delay_ms(&x, &late, 0.01), None);
+        assert_eq!(delay_ms(&x, &x, 0.0), None);
+    }
+
+    #[test]
+    fn shaping_and_reporting_never_panic_on_tiny_trajectories() {
+        let cfg = crate::robot::Robot::load(None).expect("default").shaper;
+        for n in [1usize, 2, 30, 49] {
+            let traj = Trajectory {
+                time_s: (0..n).map(|i| i as f64 * 0.01).collect(),
+                angles: (0..n).map(|i| [i as f32 * 0.1; 3]).collect(),
+                speech: vec![true; n],
+            };
+            let shaped = shape(&traj, &cfg, [0.0; 3]);
+            let r = report(&traj, &shaped);
+            assert!(r.iter().all(|a| a.at_limit_share.is_finite()), "{n}");
+        }
+    }
+
+    #[test]
+    fn a_far_future_time_stamp_is_shaped_for_a_bounded_span() {
+        let traj = Trajectory {
+            time_s: vec![0.0, 1e9],
+            angles: vec![[0.0; 3]; 2],
+            speech: vec![true; 2],
+        };
+        let cfg = crate::robot::Robot::load(None).expect("default").shaper;
+        let n = shape(&traj, &cfg, [0.0; 3]).setpoints.len() as f64;
+        assert!(
+            n <= (file::MAX_DURATION_S + 10.0) * f64::from(cfg.control_rate_hz),
+            "{n}"
+        );
     }
 }

@@ -16,6 +16,9 @@ use std::path::{Path, PathBuf};
 /// on a U2D2 at 1 Mbps.
 pub const DEFAULT_TOML: &str = include_str!("robot.default.toml");
 
+/// The file commands read when no `--robot` is given (in the working directory).
+pub const DEFAULT_PATH: &str = "robot.toml";
+
 /// Baud rates the X series supports (register 8 values 0–7).
 pub const BAUD_RATES: [u32; 8] = [
     9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000,
@@ -165,17 +168,28 @@ pub enum RobotError {
 }
 
 impl Robot {
-    /// Reads `path`, or the default when `path` is `None` or names a file that does not exist.
+    /// Reads `path`, or the built-in default when `path` is `None`. A named file that does not
+    /// exist is an error, never the default.
     pub fn load(path: Option<&Path>) -> Result<Self, RobotError> {
         match path {
-            Some(p) if p.exists() => {
+            Some(p) => {
                 let text = std::fs::read_to_string(p).map_err(|error| RobotError::Io {
                     path: p.to_path_buf(),
                     error,
                 })?;
                 Self::parse(&text, Some(p))
             }
-            _ => Self::parse(DEFAULT_TOML, None),
+            None => Self::parse(DEFAULT_TOML, None),
+        }
+    }
+
+    /// The robot a command drives: `explicit` (`--robot`, which must exist), else
+    /// [`DEFAULT_PATH`] in the working directory when there is one, else the built-in default.
+    pub fn find(explicit: Option<&Path>) -> Result<Self, RobotError> {
+        match explicit {
+            Some(p) => Self::load(Some(p)),
+            None if Path::new(DEFAULT_PATH).exists() => Self::load(Some(Path::new(DEFAULT_PATH))),
+            None => Self::load(None),
         }
     }
 
@@ -290,9 +304,13 @@ mod tests {
     }
 
     #[test]
-    fn the_default_parses_and_is_what_a_missing_file_means() {
-        let r = Robot::load(Some(Path::new("/nonexistent/robot.toml"))).expect("default");
+    fn the_default_parses_and_a_named_missing_file_is_an_error() {
+        let r = Robot::load(None).expect("default");
         assert_eq!(r, Robot::parse(DEFAULT_TOML, None).expect("default"));
+        let e = Robot::load(Some(Path::new("/nonexistent/typo.toml"))).expect_err("missing");
+        assert!(e.to_string().starts_with("/nonexistent/typo.toml: "), "{e}");
+        let e = Robot::find(Some(Path::new("/nonexistent/typo.toml"))).expect_err("missing");
+        assert!(matches!(e, RobotError::Io { .. }), "{e}");
         assert_eq!(r.bus.baud_rate, 1_000_000);
         assert_eq!(r.shaper.joints.map(|j| j.id), [2, 1, 3]);
         assert_eq!(r.shaper.control_rate_hz, 100.0);

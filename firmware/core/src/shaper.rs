@@ -24,7 +24,7 @@
 
 use crate::Axis;
 use crate::joint::Joint;
-use crate::units::Degrees;
+use crate::units::{Degrees, Ticks};
 use micromath::F32Ext;
 
 /// Idle motion settings.
@@ -166,6 +166,15 @@ impl Config {
                 0.0,
                 j.model.ticks_per_turn() as f32 - 1.0,
             )?;
+            // In position mode the servo holds 0..ticks_per_turn - 1: with this zero offset and
+            // direction, only the angles between those ends can be commanded at all.
+            let ends = [
+                j.to_degrees(Ticks(0)).0,
+                j.to_degrees(Ticks(j.model.ticks_per_turn() - 1)).0,
+            ];
+            let (lo, hi) = (ends[0].min(ends[1]), ends[0].max(ends[1]));
+            check(a, "min_deg", j.min.0, lo, hi)?;
+            check(a, "max_deg", j.max.0, lo, hi)?;
             check(a, "id", f32::from(j.id), 0.0, 252.0)?;
             check(a, "gain", *g, 0.0, 5.0)?;
             check(a, "neutral_deg", n.0, j.min.0, j.max.0)?;

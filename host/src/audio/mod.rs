@@ -12,7 +12,7 @@ mod stamp;
 mod wav;
 
 pub use resample::Resampler;
-pub use wav::{WavInfo, WavReader};
+pub use wav::{MAX_FLOAT_SAMPLE, RATE_RANGE_HZ, WavInfo, WavReader};
 
 use std::path::{Path, PathBuf};
 
@@ -67,6 +67,14 @@ pub enum AudioError {
         /// The file.
         path: PathBuf,
     },
+    /// A sample rate outside [`wav::RATE_RANGE_HZ`].
+    #[error("{path}: the sample rate is {rate_hz} Hz; nod reads 8000..=384000 Hz")]
+    Rate {
+        /// The file.
+        path: PathBuf,
+        /// What the header declares.
+        rate_hz: u32,
+    },
     /// A sample encoding nod does not read (e.g. ADPCM, 64-bit float).
     #[error("{path}: unsupported sample format ({detail}); use 8/16/24/32-bit PCM or 32-bit float")]
     Unsupported {
@@ -87,8 +95,10 @@ pub enum AudioError {
         /// Frames actually present.
         read_frames: u64,
     },
-    /// A float sample is NaN or infinite.
-    #[error("{path}: frame {frame}, channel {channel} holds {value}, not a finite sample")]
+    /// A float sample is NaN, infinite, or beyond ±[`wav::MAX_FLOAT_SAMPLE`].
+    #[error(
+        "{path}: frame {frame}, channel {channel} holds {value}, not a finite sample within ±1000 (full scale is ±1)"
+    )]
     NonFinite {
         /// The file.
         path: PathBuf,

@@ -5,6 +5,15 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
+/// Sample rates nod reads, Hz: from telephone speech (8 kHz) to studio rates (384 kHz). Below
+/// 8 kHz a recording holds too little of speech's spectrum for the features to mean anything.
+pub const RATE_RANGE_HZ: std::ops::RangeInclusive<u32> = 8_000..=384_000;
+
+/// The largest float sample magnitude accepted: 1000 × full scale (+60 dB). Float WAVs may go
+/// past ±1 (unnormalised mixes), but a value this far out is a damaged file, and far larger
+/// ones (1e38) would overflow the energy sums to infinity.
+pub const MAX_FLOAT_SAMPLE: f32 = 1000.0;
+
 /// What a WAV header declares.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct WavInfo {
@@ -82,6 +91,12 @@ impl WavReader {
         if spec.sample_rate == 0 {
             return Err(AudioError::ZeroSampleRate { path: owned() });
         }
+        if !RATE_RANGE_HZ.contains(&spec.sample_rate) {
+            return Err(AudioError::Rate {
+                path: owned(),
+                rate_hz: spec.sample_rate,
+            });
+        }
         let supported = if is_float {
             spec.bits_per_sample == 32
         } else {
@@ -146,7 +161,7 @@ impl WavReader {
                         &self.info,
                         self.frames_read + f as u64,
                     )?;
-                    if !v.is_finite() {
+                    if !v.is_finite() || v.abs() > MAX_FLOAT_SAMPLE {
                         return Err(AudioError::NonFinite {
                             path: self.path.clone(),
                             frame: self.frames_read + f as u64,

@@ -239,7 +239,8 @@ fn joint_of(servos: &Servos, e: &BusError) -> Option<usize> {
         | BusError::WatchdogFired { id, .. }
         | BusError::Damaged { id, .. }
         | BusError::Protocol { id, .. }
-        | BusError::WrongModel { id, .. } => *id,
+        | BusError::WrongModel { id, .. }
+        | BusError::NotConfigured { id, .. } => *id,
         BusError::Open { .. } | BusError::PortGone(_) => return None,
     };
     servos.joints().iter().position(|j| j.id == id)

@@ -116,6 +116,17 @@ pub enum BusError {
         /// The configured model.
         expected: &'static str,
     },
+    /// A servo's own settings would make it refuse nod's goals (silently: a Sync Write has no
+    /// reply), so nothing is moved.
+    #[error("servo {id} ({axis}): {detail}; `nod config apply` writes robot.toml's settings")]
+    NotConfigured {
+        /// Its ID.
+        id: u8,
+        /// Its joint.
+        axis: &'static str,
+        /// Which setting, its value and what robot.toml needs.
+        detail: String,
+    },
     /// The serial port failed (unplugged adapter, closed pty).
     #[error("the serial port went away: {0}")]
     PortGone(std::io::Error),
@@ -243,6 +254,49 @@ impl Servos {
             firmware[i] = p[2];
         }
         Ok(firmware)
+    }
+
+    /// Everything checked before a command moves the head: [`Servos::check_models`], then
+    /// [`Servos::check_settings`].
+    pub fn check_ready(&mut self) -> Result<[u8; 3], BusError> {
+        let firmware = self.check_models()?;
+        self.check_settings()?;
+        Ok(firmware)
+    }
+
+    /// Checks that each servo will take every goal inside robot.toml's limits: position mode
+    /// (3, or extended position 4), and its Min/Max Position Limit around the joint's limits.
+    /// A servo refuses a goal outside its own limits without a word on a Sync Write, so this
+    /// is checked before anything moves.
+    pub fn check_settings(&mut self) -> Result<(), BusError> {
+        for (i, j) in self.joints.into_iter().enumerate() {
+            let axis = Axis::ALL[i].name();
+            let not_configured = |detail: String| BusError::NotConfigured {
+                id: j.id,
+                axis,
+                detail,
+            };
+            let mode = self.read_value(j.id, addr::OPERATING_MODE, 1)?;
+            if mode != 3 && mode != 4 {
+                return Err(not_configured(format!(
+                    "Operating Mode is {mode}, not position control (3)"
+                )));
+            }
+            if mode == 4 {
+                continue; // Extended Position Mode does not use the position limits.
+            }
+            let lo = self.read_value(j.id, addr::MIN_POSITION_LIMIT, 4)?;
+            let hi = self.read_value(j.id, addr::MAX_POSITION_LIMIT, 4)?;
+            let (a, b) = (j.to_ticks(j.min).0, j.to_ticks(j.max).0);
+            let (need_lo, need_hi) = (i64::from(a.min(b)), i64::from(a.max(b)));
+            if lo > need_lo || hi < need_hi {
+                return Err(not_configured(format!(
+                    "its Position Limits are {lo}..{hi} ticks, but robot.toml's {:.1}..{:.1}° need {need_lo}..{need_hi}",
+                    j.min.0, j.max.0
+                )));
+            }
+        }
+        Ok(())
     }
 
     /// Torque on or off for the servos with these IDs.

@@ -1,7 +1,7 @@
 //! `nod config init [-o robot.toml] [--force]`: writes the commented default configuration.
 //! `nod config check`: reads one back. `nod config apply`: writes it into the servos.
 
-use super::connect::connect;
+use super::connect::{Target, connect};
 use anyhow::{Result, bail};
 use nod::bus::servos::{Servos, addr};
 use nod::robot::{DEFAULT_TOML, Robot};
@@ -24,22 +24,15 @@ pub enum Command {
     /// Write robot.toml's settings into the servos (torque off first) and read them back:
     /// position mode, Return Delay Time, position limits, velocity limit, Bus Watchdog.
     Apply {
-        /// The file (default: robot.toml; missing = the built-in default, on the simulated
-        /// head).
-        #[arg(default_value = "robot.toml")]
-        path: PathBuf,
-        /// Serial port, overriding robot.toml's bus.port.
-        #[arg(long)]
-        port: Option<String>,
-        /// Apply to the simulated head.
-        #[arg(long)]
-        sim: bool,
+        #[command(flatten)]
+        target: Target,
     },
     /// Check a robot.toml and print what it configures.
     Check {
-        /// The file (default: robot.toml; missing = the built-in default).
-        #[arg(default_value = "robot.toml")]
-        path: PathBuf,
+        /// The file (default: ./robot.toml when there is one, else the built-in default; a
+        /// named file must exist).
+        #[arg(long, value_name = "robot.toml")]
+        robot: Option<PathBuf>,
     },
 }
 
@@ -55,15 +48,15 @@ pub fn run(cmd: &Command) -> Result<()> {
             out.commit()?;
             eprintln!("nod: wrote {}", output.display());
         }
-        Command::Apply { path, port, sim } => {
-            let robot = Robot::load(Some(path))?;
-            let mut c = connect(&robot, port.as_deref(), *sim, Options::default())?;
+        Command::Apply { target } => {
+            let (robot, dest) = target.resolve()?;
+            let mut c = connect(&robot, &dest, Options::default())?;
             c.servos.check_models()?;
             apply(&mut c.servos, &robot)?;
             eprintln!("nod: configured and verified 3 servos on {}", c.path);
         }
-        Command::Check { path } => {
-            let r = Robot::load(Some(path))?;
+        Command::Check { robot } => {
+            let r = Robot::find(robot.as_deref())?;
             let source = r
                 .source
                 .as_ref()

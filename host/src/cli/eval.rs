@@ -2,7 +2,6 @@
 
 use super::feature_set::FeatureSet;
 use super::output::Output;
-use super::predict::load_model;
 use anyhow::{Result, bail};
 use nod::corpus::{self, LoadOptions};
 use nod::eval::{EvalConfig, Protocol, evaluate, report};
@@ -65,7 +64,10 @@ pub fn run(args: &Args) -> Result<()> {
     let model = if args.train || args.folds.is_some() || args.by_speaker {
         None
     } else {
-        Some(load_model(args.model.as_deref())?)
+        Some(nod::model::load_or(
+            args.model.as_deref(),
+            nod::model::Bundled::Default,
+        )?)
     };
     let mut opts = LoadOptions::default();
     opts.remove_mean = !args.keep_mean;

@@ -12,7 +12,7 @@ pub enum FeatureSet {
     LowLatency,
     /// The prosody filter bank with 100 ms of lookahead (files).
     Prosody,
-    /// The prosody filter bank with one frame of lookahead (live audio).
+    /// The prosody filter bank with no lookahead (live audio).
     ProsodyLive,
 }
 

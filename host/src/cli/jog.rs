@@ -4,7 +4,6 @@
 
 use super::connect::{Target, connect};
 use anyhow::{Result, bail};
-use nod::robot::Robot;
 use nod_core::Axis;
 use nod_core::shaper::{Idle, Shaper};
 use nod_core::units::Degrees;
@@ -17,18 +16,28 @@ pub struct Args {
     /// pitch, yaw or roll.
     joint: String,
     /// Go to this head angle, degrees.
-    #[arg(long, allow_hyphen_values = true, conflicts_with = "step")]
+    #[arg(long, allow_hyphen_values = true, conflicts_with = "step", value_parser = finite_degrees)]
     to: Option<f32>,
     /// Move by this many degrees from where the joint is.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = finite_degrees)]
     step: Option<f32>,
     #[command(flatten)]
     target: Target,
 }
 
+/// An angle on the command line: a finite number of degrees (NaN and infinities are refused,
+/// since no joint can go there).
+fn finite_degrees(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("{v} is not a finite angle")),
+        Err(_) => Err(format!("`{s}` is not a number of degrees")),
+    }
+}
+
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let robot = Robot::load(Some(&args.target.robot))?;
+    let (robot, dest) = args.target.resolve()?;
     let Some(axis) = Axis::ALL.into_iter().find(|a| a.name() == args.joint) else {
         bail!("unknown joint `{}`: pitch, yaw or roll", args.joint);
     };
@@ -40,13 +49,8 @@ pub fn run(args: &Args) -> Result<()> {
         },
         ..Options::default()
     };
-    let mut c = connect(
-        &robot,
-        args.target.port.as_deref(),
-        args.target.sim,
-        options,
-    )?;
-    c.servos.check_models()?;
+    let mut c = connect(&robot, &dest, options)?;
+    c.servos.check_ready()?;
     let (present, _) = c.servos.present()?;
     let joints = robot.shaper.joints;
     let here: [Degrees; 3] = std::array::from_fn(|k| joints[k].to_degrees(present[k]));

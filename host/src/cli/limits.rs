@@ -2,17 +2,14 @@
 //! for tuning servo limits — how shaping and the limits change a trajectory.
 
 use super::output::Output;
-use super::predict::load_model;
-use anyhow::{Context, Result, bail};
-use nod::audio::SpeechFile;
-use nod::eval::metrics::speech_frames;
-use nod::features::extract;
-use nod::motion::{Trajectory, report, shape};
+use anyhow::Result;
+use nod::motion::{report, shape};
+use nod::pipeline;
 use nod::plot::{Panel, Series, panels};
 use nod::robot::Robot;
 use nod_core::Axis;
 use plotters::style::RGBColor;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Arguments of `nod limits`.
 #[derive(clap::Args)]
@@ -20,9 +17,10 @@ pub struct Args {
     /// Speech (WAV, predicted with the bundled or --model network) or a trajectory CSV
     /// (`time_s,pitch_deg,yaw_deg,roll_deg`, as `nod predict` writes).
     input: PathBuf,
-    /// Robot configuration (missing = the built-in default).
-    #[arg(long, default_value = "robot.toml")]
-    robot: PathBuf,
+    /// Robot configuration (default: ./robot.toml when there is one, else the built-in
+    /// default; a named file must exist).
+    #[arg(long, value_name = "robot.toml")]
+    robot: Option<PathBuf>,
     /// Model for WAV input (default: the bundled model).
     #[arg(long)]
     model: Option<PathBuf>,
@@ -37,62 +35,10 @@ pub struct Args {
     json: Option<PathBuf>,
 }
 
-/// A trajectory from a WAV (predicted) or a CSV of angles.
-pub fn read_trajectory(path: &Path, model: Option<&Path>) -> Result<Trajectory> {
-    if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("wav"))
-    {
-        let model = load_model(model)?;
-        let audio = SpeechFile::read_all(path)?;
-        let frames = extract(&audio, &model.features)?;
-        let features: Vec<_> = frames.iter().map(|f| f.features).collect();
-        let energy: Vec<f32> = frames.iter().map(|f| f.log_energy).collect();
-        return Ok(Trajectory {
-            time_s: frames.iter().map(|f| f.time_s()).collect(),
-            angles: model.predict_smoothed(&features),
-            speech: speech_frames(&energy),
-        });
-    }
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    let header = lines.next().unwrap_or_default().trim();
-    if header != "time_s,pitch_deg,yaw_deg,roll_deg" {
-        bail!(
-            "{}: header is {header:?}, expected time_s,pitch_deg,yaw_deg,roll_deg",
-            path.display()
-        );
-    }
-    let mut t = Trajectory::default();
-    for (i, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let v: Vec<f64> = line
-            .split(',')
-            .map(|x| x.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .with_context(|| format!("{}: line {}: not four numbers", path.display(), i + 2))?;
-        if v.len() != 4 || !v[0].is_finite() || t.time_s.last().is_some_and(|&last| v[0] <= last) {
-            bail!(
-                "{}: line {}: expected time_s (finite, increasing) and three angles",
-                path.display(),
-                i + 2
-            );
-        }
-        // Angles may be NaN or inf: the shaper holds the last good value and counts them.
-        t.time_s.push(v[0]);
-        t.angles.push([v[1] as f32, v[2] as f32, v[3] as f32]);
-        t.speech.push(true);
-    }
-    if t.time_s.is_empty() {
-        bail!("{}: no rows", path.display());
-    }
-    Ok(t)
-}
-
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let robot = Robot::load(Some(&args.robot))?;
-    let traj = read_trajectory(&args.input, args.model.as_deref())?;
+    let robot = Robot::find(args.robot.as_deref())?;
+    let traj = pipeline::trajectory(&args.input, args.model.as_deref())?;
     let cfg = robot.shaper;
     let shaped = shape(&traj, &cfg, cfg.neutral.map(|d| d.0));
     let rep = report(&traj, &shaped);

@@ -4,13 +4,11 @@
 //! robot's text-to-speech can play its audio and pipe the same samples to nod.
 
 use super::connect::{Target, connect};
-use super::predict::load_live_model;
 use anyhow::{Context, Result, bail};
 use nod::audio::capture::{from_reader, microphone};
 use nod::bus::control::{Plan, WallClock, run_with};
 use nod::live::LiveTargets;
 use nod::motion::Trajectory;
-use nod::robot::Robot;
 use nod_sim::server::Options;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -46,18 +44,13 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let robot = Robot::load(Some(&args.target.robot))?;
-    let model = load_live_model(args.model.as_deref())?;
+    let (robot, dest) = args.target.resolve()?;
+    let model = nod::model::load_or(args.model.as_deref(), nod::model::Bundled::Live)?;
     if !(8_000..=192_000).contains(&args.rate) {
         bail!("--rate must be 8000..=192000 Hz, not {}", args.rate);
     }
-    let mut c = connect(
-        &robot,
-        args.target.port.as_deref(),
-        args.target.sim,
-        Options::default(),
-    )?;
-    c.servos.check_models()?;
+    let mut c = connect(&robot, &dest, Options::default())?;
+    c.servos.check_ready()?;
     let source = if args.stdin {
         from_reader(std::io::stdin(), args.rate)
     } else if let Some(p) = &args.input {

@@ -4,11 +4,8 @@ use super::output::Output;
 use anyhow::Result;
 use nod::audio::SpeechFile;
 use nod::features::{extract, frame_time_s};
-use nod::model::Model;
-use std::path::{Path, PathBuf};
-
-/// The default model, trained on ../shared/corpus (README says how), built into the binary.
-const DEFAULT_MODEL: &str = include_str!("../../../assets/model/nod-default.json");
+use nod::model::{Bundled, load_or};
+use std::path::PathBuf;
 
 /// Arguments of `nod predict`.
 #[derive(clap::Args)]
@@ -26,29 +23,9 @@ pub struct Args {
     unsmoothed: bool,
 }
 
-/// The bundled live model (prosody bank without lookahead, linear readout; README).
-const LIVE_MODEL: &str = include_str!("../../../assets/model/nod-live.json");
-
-/// The model at `path`, or the bundled live one (for `nod listen`).
-pub fn load_live_model(path: Option<&Path>) -> Result<Model> {
-    load_or_bundled(path, LIVE_MODEL, "(bundled live model)")
-}
-
-/// The model at `path`, or the bundled default one.
-pub fn load_model(path: Option<&Path>) -> Result<Model> {
-    load_or_bundled(path, DEFAULT_MODEL, "(bundled default model)")
-}
-
-fn load_or_bundled(path: Option<&Path>, bundled: &str, name: &str) -> Result<Model> {
-    Ok(match path {
-        Some(p) => Model::load(p)?,
-        None => Model::from_json(bundled, Path::new(name))?,
-    })
-}
-
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let model = load_model(args.model.as_deref())?;
+    let model = load_or(args.model.as_deref(), Bundled::Default)?;
     let audio = SpeechFile::read_all(&args.input)?;
     let frames = extract(&audio, &model.features)?;
     let features: Vec<_> = frames.iter().map(|f| f.features).collect();

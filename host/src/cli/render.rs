@@ -3,6 +3,7 @@
 //! simulated joint angles `nod sim --telemetry` writes), with the speech muxed in.
 
 use anyhow::{Context, Result, bail};
+use nod::motion::file::MAX_DURATION_S;
 use nod_sim::render::{Camera, Look, Video};
 use nod_sim::world::TELEMETRY_HEADER;
 use std::path::{Path, PathBuf};
@@ -65,6 +66,17 @@ pub fn parse_telemetry(text: &str, name: &str) -> Result<Vec<(f64, [f64; 3])>> {
             .ok()
             .filter(|v: &Vec<f64>| v.len() == 7 && v.iter().all(|x| x.is_finite()))
             .with_context(|| format!("{name} line {}: expected 7 numbers", i + 2))?;
+        if rows.last().is_some_and(|r: &(f64, [f64; 3])| v[0] < r.0) {
+            bail!("{name} line {}: time {} goes back", i + 2, v[0]);
+        }
+        if rows.first().is_some_and(|r| v[0] - r.0 > MAX_DURATION_S) {
+            bail!(
+                "{name} line {}: time {} s is more than {MAX_DURATION_S} s after the first row: \
+                 nod renders at most that much",
+                i + 2,
+                v[0]
+            );
+        }
         rows.push((v[0], [v[4], v[5], v[6]]));
     }
     if rows.is_empty() {

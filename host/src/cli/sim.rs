@@ -18,9 +18,10 @@ use std::time::{Duration, Instant};
 #[derive(clap::Args)]
 pub struct Args {
     /// Robot configuration: servo IDs, models, mounting, baud rate, Return Delay Time
-    /// (missing = the built-in default).
-    #[arg(long, default_value = "robot.toml")]
-    robot: PathBuf,
+    /// (default: ./robot.toml when there is one, else the built-in default; a named file must
+    /// exist).
+    #[arg(long, value_name = "robot.toml")]
+    robot: Option<PathBuf>,
     /// Lockstep clock: physics advances this many milliseconds after each packet that writes
     /// a Goal Position, and stands still otherwise (default: real time).
     #[arg(long, value_name = "MS")]
@@ -62,7 +63,7 @@ pub fn world_for(robot: &Robot) -> Result<World> {
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
-    let robot = Robot::load(Some(&args.robot))?;
+    let robot = Robot::find(args.robot.as_deref())?;
     let mut faults = Faults::none();
     for spec in &args.fault {
         faults.add_spec(spec)?;

@@ -2,8 +2,7 @@
 //! head out. Features → network → shaper → bus, on the simulated head when no robot is
 //! configured (or with `--sim`), on the robot's servos otherwise.
 
-use super::connect::Target;
-use super::limits::read_trajectory;
+use super::connect::{Destination, Target, connect};
 use super::render::render;
 use super::sim::world_for;
 use anyhow::{Context, Result, bail};
@@ -11,9 +10,7 @@ use nod::audio::WavReader;
 use nod::audio::clock::PlaybackClock;
 use nod::audio::playback::{Playback, WhenHeard};
 use nod::bus::control::{Clock, Plan, RunError, StepClock, Summary, WallClock, run};
-use nod::bus::port;
 use nod::bus::servos::Servos;
-use nod::robot::Robot;
 use nod_core::Axis;
 use nod_sim::faults::Faults;
 use nod_sim::render::Look;
@@ -40,6 +37,7 @@ pub struct Args {
     #[arg(long, value_name = "CSV")]
     telemetry: Option<PathBuf>,
     /// Simulated head in lockstep: as fast as possible, deterministic (for tests and previews).
+    /// Faster than the sound can play, so the sound is not played (and says so).
     #[arg(long)]
     lockstep: bool,
     /// Faults to inject into the simulated head (as `nod sim --fault`).
@@ -49,15 +47,15 @@ pub struct Args {
     #[arg(long)]
     no_audio: bool,
     /// Audio output device (its name or id; default: the system's default output).
-    #[arg(long, value_name = "NAME")]
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["no_audio", "lockstep"])]
     audio_device: Option<String>,
     /// With audio on the simulated head: write, per setpoint, when its goal reached the servos
     /// against when the matching audio was heard (CSV), and print the offset statistics.
-    #[arg(long, value_name = "CSV")]
+    #[arg(long, value_name = "CSV", conflicts_with_all = ["no_audio", "lockstep"])]
     sync_log: Option<PathBuf>,
     /// Schedule on the wall clock from the moment playback starts instead of the playback
     /// clock (the naive way; for comparing sync).
-    #[arg(long, hide = true)]
+    #[arg(long, hide = true, conflicts_with_all = ["no_audio", "lockstep"])]
     wall_clock: bool,
     /// Move the head this many milliseconds ahead of the sound, to make up for shaping and the
     /// servos' response (with audio only).
@@ -65,7 +63,8 @@ pub struct Args {
         long,
         value_name = "MS",
         default_value_t = 60.0,
-        allow_hyphen_values = true
+        allow_hyphen_values = true,
+        conflicts_with_all = ["no_audio", "lockstep"]
     )]
     lead_ms: f64,
 }
@@ -133,10 +132,17 @@ fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
 
 /// Runs the command.
 pub fn run_cmd(args: &Args) -> Result<()> {
-    let robot = Robot::load(Some(&args.target.robot))?;
-    let use_sim = args.target.sim || robot.source.is_none();
-    if !use_sim && (args.render.is_some() || args.telemetry.is_some() || args.lockstep) {
-        bail!("--render, --telemetry and --lockstep need the simulated head: add --sim");
+    let (robot, dest) = args.target.resolve()?;
+    let use_sim = dest == Destination::Sim;
+    if !use_sim
+        && (args.render.is_some()
+            || args.telemetry.is_some()
+            || args.lockstep
+            || args.sync_log.is_some())
+    {
+        bail!(
+            "--render, --telemetry, --lockstep and --sync-log need the simulated head: add --sim"
+        );
     }
     if !use_sim && !args.fault.is_empty() {
         bail!("--fault injects faults into the simulated head: add --sim");
@@ -144,7 +150,7 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     let input = args.input.clone().unwrap_or_else(|| {
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/speech/arctic_a0007.wav")
     });
-    let trajectory = read_trajectory(&input, args.model.as_deref())?;
+    let trajectory = nod::pipeline::trajectory(&input, args.model.as_deref())?;
     if !(-1000.0..=1000.0).contains(&args.lead_ms) {
         bail!("--lead-ms must be within ±1000 ms, not {}", args.lead_ms);
     }
@@ -156,13 +162,17 @@ pub fn run_cmd(args: &Args) -> Result<()> {
         .context("installing the Ctrl-C handler")?;
 
     if !use_sim {
-        let path = port::resolve(args.target.port.as_deref().unwrap_or(&robot.bus.port))?;
-        let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
-        servos.check_models()?;
+        let mut c = connect(&robot, &dest, server::Options::default())?;
+        c.servos.check_ready()?;
         let audio = start_audio(args, &input, &mut plan)?;
-        let result = run(&mut servos, &plan, &mut clock(args, audio.as_ref()), &stop);
+        let result = run(
+            &mut c.servos,
+            &plan,
+            &mut clock(args, audio.as_ref()),
+            &stop,
+        );
         report_audio(audio.as_ref());
-        return finish(result, Some(period_s), &path);
+        return finish(result, Some(period_s), &c.path);
     }
 
     let mut faults = Faults::none();
@@ -185,7 +195,7 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
     let mut sync = None;
     let result = servos
-        .check_models()
+        .check_ready()
         .map_err(anyhow::Error::from)
         .and_then(|_| {
             let audio = start_audio(args, &input, &mut plan)?;
@@ -213,7 +223,7 @@ pub fn run_cmd(args: &Args) -> Result<()> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
         .clone();
     if let Some(p) = &args.telemetry {
-        write_whole(p, &telemetry)?;
+        nod::files::AtomicFile::write_whole(p, &telemetry)?;
     }
     let shown = (!args.lockstep).then_some(period_s);
     let outcome = finish(result?, shown, "simulated head");
@@ -302,7 +312,7 @@ fn report_sync(sync: &SyncRows, csv: Option<&Path>) -> Result<()> {
         for (t, o) in rows {
             text.push_str(&format!("{t:.3},{:.3}\n", o * 1e3));
         }
-        write_whole(p, text.as_bytes())?;
+        nod::files::AtomicFile::write_whole(p, text.as_bytes())?;
     }
     let mut v: Vec<f64> = rows.iter().map(|r| r.1 * 1e3).collect();
     if v.is_empty() {
@@ -330,7 +340,11 @@ fn report_sync(sync: &SyncRows, csv: Option<&Path>) -> Result<()> {
 
 /// Starts playing the speech unless told not to; sets the plan's lead when it plays.
 fn start_audio(args: &Args, input: &Path, plan: &mut Plan<'_>) -> Result<Option<Playback>> {
-    if args.no_audio || args.lockstep {
+    if args.no_audio {
+        return Ok(None);
+    }
+    if args.lockstep {
+        eprintln!("nod speak: --lockstep runs faster than real time: the sound is not played");
         return Ok(None);
     }
     let mut reader = WavReader::open(input)?;
@@ -368,18 +382,4 @@ fn finish(result: Result<Summary, RunError>, period_s: Option<f64>, target: &str
             bail!("{} ({what})", e.error)
         }
     }
-}
-
-/// Writes `bytes` to `path` through a temporary file, so a failure leaves no partial file.
-fn write_whole(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("creating a file in {}", dir.display()))?;
-    tmp.write_all(bytes)?;
-    tmp.persist(path)
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
 }

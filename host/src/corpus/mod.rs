@@ -242,6 +242,17 @@ pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Corpus, CorpusError> {
         });
     }
     let manifest = read_manifest(&dir.join("MANIFEST.tsv"))?;
+    if let Some(rows) = &manifest
+        && let Some((missing, _, _)) = rows.iter().find(|r| !names.contains(&r.0))
+    {
+        return Err(CorpusError::Manifest {
+            manifest: dir.join("MANIFEST.tsv"),
+            detail: format!(
+                "clip {missing} is listed but {} has no {missing}.wav",
+                clips_dir.display()
+            ),
+        });
+    }
     let mut clips = Vec::with_capacity(names.len());
     for name in names {
         let entry = manifest
@@ -270,36 +281,59 @@ pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Corpus, CorpusError> {
 type ManifestRows = Vec<(String, Split, String)>;
 
 fn read_manifest(path: &Path) -> Result<Option<ManifestRows>, CorpusError> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Ok(None);
-    };
     let err = |detail: String| CorpusError::Manifest {
         manifest: path.to_path_buf(),
         detail,
     };
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split('\t').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name);
+    let file = match std::fs::File::open(path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        // A manifest that is there but cannot be read is not the absence of one.
+        Err(e) => return Err(err(format!("cannot be read: {e}"))),
+    };
+    let mut reader = csv::ReaderBuilder::new()
+        .delimiter(b'\t')
+        .flexible(true)
+        .from_reader(file);
+    let header = reader
+        .headers()
+        .map_err(|e| err(format!("cannot be read: {e}")))?
+        .clone();
+    let col = |name: &str| header.iter().position(|h| h.trim() == name);
     let (Some(c_clip), Some(c_split)) = (col("clip"), col("split")) else {
         return Err(err("needs `clip` and `split` columns".into()));
     };
     let c_speaker = col("speaker");
-    let mut rows = Vec::new();
-    for (i, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let f: Vec<&str> = line.split('\t').collect();
-        let get = |c: usize| f.get(c).copied().unwrap_or("");
+    let mut rows: ManifestRows = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(|e| err(format!("cannot be read: {e}")))?;
+        let line = record.position().map_or(0, csv::Position::line);
+        if record.iter().all(|f| f.trim().is_empty()) {
+            continue;
+        }
+        let get = |c: usize| record.get(c).map_or("", str::trim);
+        let clip = get(c_clip);
+        if clip.is_empty() {
+            return Err(err(format!("line {line}: no clip name")));
+        }
+        if rows.iter().any(|r| r.0 == clip) {
+            return Err(err(format!("line {line}: clip {clip} is listed twice")));
+        }
         let split = match get(c_split) {
             "train" => Split::Train,
             "test" => Split::Test,
             other => {
                 return Err(err(format!(
-                    "line {}: split {other:?} is not train or test",
-                    i + 2
+                    "line {line}: split {other:?} is not train or test"
                 )));
             }
         };
-        let speaker = c_speaker.map_or_else(|| get(c_clip).to_string(), |c| get(c).to_string());
-        rows.push((get(c_clip).to_string(), split, speaker));
+        let speaker = match c_speaker.map(get) {
+            Some("") => return Err(err(format!("line {line}: clip {clip} has no speaker"))),
+            Some(who) => who.to_string(),
+            None => clip.to_string(),
+        };
+        rows.push((clip.to_string(), split, speaker));
     }
     Ok(Some(rows))
 }

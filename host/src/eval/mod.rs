@@ -138,6 +138,21 @@ fn fold_stats(clips: &[&Clip]) -> FoldStats {
     s
 }
 
+/// Statistics for a fold with no training clips (a given model on a corpus without a
+/// manifest): the model's own output normalisation, its range that of a uniform distribution
+/// with the model's deviation (mean ± √3·σ), so the random baselines move as much as the model
+/// was trained to.
+fn model_stats(m: &Model) -> FoldStats {
+    let n = &m.normalisation;
+    let half: [f32; 3] = std::array::from_fn(|k| 3f32.sqrt() * n.output_std[k]);
+    FoldStats {
+        lo: std::array::from_fn(|k| n.output_mean[k] - half[k]),
+        hi: std::array::from_fn(|k| n.output_mean[k] + half[k]),
+        mean: std::array::from_fn(|k| n.output_mean[k]),
+        std: std::array::from_fn(|k| n.output_std[k]),
+    }
+}
+
 /// Runs the evaluation. `model` is used for `bp` when not training; `progress` hears about
 /// each fold.
 pub fn evaluate(
@@ -209,15 +224,23 @@ pub fn evaluate(
         }
     };
     if folds.iter().any(|(_, test)| test.is_empty()) {
-        return Err(EvalError::Protocol(
-            "no test clips (a corpus without a manifest needs --folds K)".into(),
-        ));
+        return Err(EvalError::Protocol(if corpus.has_manifest {
+            "MANIFEST.tsv marks no clip `test`: mark some, or use --folds K or --by-speaker".into()
+        } else {
+            "no test clips".into()
+        }));
     }
     let needs_training = cfg.train
         || matches!(cfg.protocol, Protocol::Folds(_) | Protocol::Speakers)
         || model.is_none();
     if needs_training && folds.iter().any(|(train, _)| train.is_empty()) {
-        return Err(EvalError::Protocol("no training clips in a fold".into()));
+        return Err(EvalError::Protocol(if corpus.has_manifest {
+            "no training clips: MANIFEST.tsv marks no clip `train` (or use --folds K)".into()
+        } else {
+            "no training clips: a corpus without a manifest is evaluated with --model (every \
+             clip a test clip), --folds K or --by-speaker"
+                .into()
+        }));
     }
     // A given model without a hidden layer is the linear readout, and named so.
     let given_linear = !needs_training && model.is_some_and(|m| m.hidden_units() == 0);
@@ -256,7 +279,15 @@ pub fn evaluate(
             train_clips.len(),
             test_clips.len()
         ));
-        let stats = fold_stats(train_clips);
+        let stats = match (train_clips.is_empty(), model) {
+            (true, Some(m)) if !needs_training => {
+                progress(
+                    "no training clips: the baselines and the MSE scale use the model's output statistics",
+                );
+                model_stats(m)
+            }
+            _ => fold_stats(train_clips),
+        };
         let trained = |mode: Mode| -> Result<Model, EvalError> {
             let mut t = cfg.training;
             t.mode = mode;

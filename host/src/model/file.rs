@@ -1,9 +1,10 @@
 //! Model files: versioned, self-describing JSON.
 //!
 //! A file holds its format name and version, the feature configuration the model expects, the
-//! normalisation, the architecture, the weights (flat, with an FNV-1a checksum of their bytes so
-//! an edited or damaged file is caught), what it was trained on (corpus, clips, command, seed)
-//! and its evaluation figures. Loading checks all of it before a model is used.
+//! normalisation, the architecture, the weights (flat), what it was trained on (corpus, clips,
+//! command, seed) and its evaluation figures, and a CRC-64 of all of that, so an edited or
+//! damaged file is caught whichever field was touched. Loading checks every field (shapes,
+//! finiteness, ranges, with checked arithmetic) before a model is used.
 
 use super::mlp::{Mlp, Shape};
 use super::train::{Mode, Normalisation, TrainConfig, Trained};
@@ -35,8 +36,31 @@ fn hidden_activation(hidden: usize) -> &'static str {
 
 /// The `format` field of every nod model file.
 pub const FORMAT: &str = "nod-model";
-/// The version this build reads and writes.
-pub const VERSION: u32 = 1;
+/// The version this build reads and writes (2: the checksum covers the whole content).
+pub const VERSION: u32 = 2;
+
+/// Most hidden units a model file may declare (the paper's network has 80).
+pub const MAX_HIDDEN_UNITS: usize = 4096;
+/// Largest magnitude of a weight, an input mean or an input deviation in a model file.
+pub const MAX_PARAMETER: f32 = 1e6;
+/// Largest output mean or deviation, degrees: a head angle's whole range.
+pub const MAX_OUTPUT_DEG: f32 = 180.0;
+/// Smallest input deviation (training floors deviations at 1e-6).
+pub const MIN_INPUT_STD: f32 = 1e-6;
+
+/// The key of the checksum in a model file.
+const CHECKSUM_KEY: &str = "checksum_crc64";
+
+/// CRC-64/XZ of the file's content without its checksum, as compact JSON with sorted keys
+/// (serde_json's map order), so formatting and key order do not matter, values do.
+fn content_checksum(value: &serde_json::Value) -> String {
+    let mut v = value.clone();
+    if let Some(map) = v.as_object_mut() {
+        map.remove(CHECKSUM_KEY);
+    }
+    let crc = crc::Crc::<u64>::new(&crc::CRC_64_XZ);
+    format!("{:016x}", crc.checksum(v.to_string().as_bytes()))
+}
 
 /// Where a model came from.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -71,14 +95,16 @@ struct Architecture {
 
 #[derive(serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-struct FileV1 {
+struct FileV2 {
     format: String,
     version: u32,
     features: FeatureConfig,
     normalisation: Normalisation,
     architecture: Architecture,
     weights: Vec<f32>,
-    weights_fnv1a64: String,
+    /// Read and checked on the raw JSON before this struct exists; written by `with_checksum`.
+    #[serde(default, skip_serializing, rename = "checksum_crc64")]
+    _checksum_crc64: String,
     training: Provenance,
     evaluation: Option<serde_json::Value>,
 }
@@ -135,13 +161,25 @@ pub enum ModelError {
     },
 }
 
-fn fnv1a64(weights: &[f32]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in weights.iter().flat_map(|w| w.to_le_bytes()) {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
+/// The file's text with the checksum of its content added. The content is taken through its
+/// own text first, so the checksum is of the numbers as written (f32 printed shortest), which
+/// is what [`Model::from_json`] reads back.
+fn with_checksum(file: &FileV2) -> Result<String, serde_json::Error> {
+    let mut value: serde_json::Value = serde_json::from_str(&serde_json::to_string(file)?)?;
+    let sum = content_checksum(&value);
+    if let Some(map) = value.as_object_mut() {
+        map.insert(CHECKSUM_KEY.into(), sum.into());
     }
-    format!("{h:016x}")
+    serde_json::to_string_pretty(&value)
+}
+
+/// The first of `values` outside `range` (or not finite), with its index.
+fn first_outside(values: &[f32], range: std::ops::RangeInclusive<f32>) -> Option<(usize, f32)> {
+    values
+        .iter()
+        .copied()
+        .enumerate()
+        .find(|(_, v)| !range.contains(v))
 }
 
 impl Model {
@@ -220,7 +258,7 @@ impl Model {
         };
         let weights: Vec<f32> = self.net.params().iter().map(|&v| v as f32).collect();
         let shape = self.net.shape();
-        let file = FileV1 {
+        let file = FileV2 {
             format: FORMAT.to_string(),
             version: VERSION,
             features: self.features.clone(),
@@ -232,19 +270,13 @@ impl Model {
                 hidden_activation: hidden_activation(shape.hidden).into(),
                 output_activation: "linear".into(),
             },
-            weights_fnv1a64: fnv1a64(&weights),
             weights,
+            _checksum_crc64: String::new(),
             training: self.training.clone(),
             evaluation: self.evaluation.clone(),
         };
-        let text = serde_json::to_string_pretty(&file).map_err(|e| io(std::io::Error::other(e)))?;
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
-        };
-        let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
-        std::io::Write::write_all(&mut tmp, text.as_bytes()).map_err(io)?;
-        tmp.persist(path).map_err(|e| io(e.error))?;
+        let text = with_checksum(&file).map_err(|e| io(std::io::Error::other(e)))?;
+        crate::files::AtomicFile::write_whole(path, text.as_bytes()).map_err(|e| io(e.error))?;
         Ok(())
     }
 
@@ -279,7 +311,13 @@ impl Model {
                 ),
             });
         }
-        let file: FileV1 = serde_json::from_value(value).map_err(|e| ModelError::Parse {
+        let stated = value
+            .get(CHECKSUM_KEY)
+            .and_then(|v| v.as_str())
+            .unwrap_or("(none)")
+            .to_string();
+        let actual = content_checksum(&value);
+        let file: FileV2 = serde_json::from_value(value).map_err(|e| ModelError::Parse {
             path: owned(),
             detail: e.to_string(),
         })?;
@@ -287,10 +325,15 @@ impl Model {
             path: owned(),
             detail,
         };
-        let a = &file.architecture;
-        if a.inputs != FEATURE_DIM || a.outputs != 3 {
+        if stated != actual {
             return Err(invalid(format!(
-                "architecture {}-{}-{} is not 42-H-3",
+                "the content does not match its checksum (damaged or edited): {CHECKSUM_KEY} is {stated}, the content's is {actual}"
+            )));
+        }
+        let a = &file.architecture;
+        if a.inputs != FEATURE_DIM || a.outputs != 3 || a.hidden > MAX_HIDDEN_UNITS {
+            return Err(invalid(format!(
+                "architecture {}-{}-{} is not 42-H-3 with H ≤ {MAX_HIDDEN_UNITS}",
                 a.inputs, a.hidden, a.outputs
             )));
         }
@@ -307,41 +350,55 @@ impl Model {
             hidden: a.hidden,
             outputs: a.outputs,
         };
-        if file.weights.len() != shape.params() {
+        let params = shape
+            .checked_params()
+            .ok_or_else(|| invalid(format!("a 42-{}-3 network is too large", a.hidden)))?;
+        if file.weights.len() != params {
             return Err(invalid(format!(
-                "{} weights, a 42-{}-3 network has {}",
+                "{} weights, a 42-{}-3 network has {params}",
                 file.weights.len(),
                 a.hidden,
-                shape.params()
             )));
         }
-        if let Some(i) = file.weights.iter().position(|w| !w.is_finite()) {
-            return Err(invalid(format!("weight {i} is {}", file.weights[i])));
-        }
-        if fnv1a64(&file.weights) != file.weights_fnv1a64 {
-            return Err(invalid(
-                "the weights do not match their checksum (damaged or edited)".into(),
-            ));
+        if let Some((i, w)) = first_outside(&file.weights, -MAX_PARAMETER..=MAX_PARAMETER) {
+            return Err(invalid(format!(
+                "weight {i} is {w}, outside ±{MAX_PARAMETER}"
+            )));
         }
         let n = &file.normalisation;
-        let sizes_ok = n.input_mean.len() == FEATURE_DIM
-            && n.input_std.len() == FEATURE_DIM
-            && n.output_mean.len() == 3
-            && n.output_std.len() == 3;
-        let all = n
-            .input_mean
-            .iter()
-            .chain(&n.input_std)
-            .chain(&n.output_mean)
-            .chain(&n.output_std);
-        if !sizes_ok
-            || all.clone().any(|v| !v.is_finite())
-            || n.input_std.iter().chain(&n.output_std).any(|s| *s <= 0.0)
-        {
-            return Err(invalid(
-                "normalisation has wrong sizes, non-finite values or non-positive deviations"
-                    .into(),
-            ));
+        let sizes = [
+            ("input_mean", n.input_mean.len(), FEATURE_DIM),
+            ("input_std", n.input_std.len(), FEATURE_DIM),
+            ("output_mean", n.output_mean.len(), 3),
+            ("output_std", n.output_std.len(), 3),
+        ];
+        if let Some((name, len, want)) = sizes.iter().find(|(_, len, want)| len != want) {
+            return Err(invalid(format!(
+                "normalisation.{name} has {len} values, not {want}"
+            )));
+        }
+        let ranges = [
+            ("input_mean", &n.input_mean, -MAX_PARAMETER..=MAX_PARAMETER),
+            ("input_std", &n.input_std, MIN_INPUT_STD..=MAX_PARAMETER),
+            (
+                "output_mean",
+                &n.output_mean,
+                -MAX_OUTPUT_DEG..=MAX_OUTPUT_DEG,
+            ),
+            (
+                "output_std",
+                &n.output_std,
+                f32::MIN_POSITIVE..=MAX_OUTPUT_DEG,
+            ),
+        ];
+        for (name, values, range) in ranges {
+            if let Some((i, v)) = first_outside(values, range.clone()) {
+                return Err(invalid(format!(
+                    "normalisation.{name}[{i}] = {v} is outside {}..={}",
+                    range.start(),
+                    range.end()
+                )));
+            }
         }
         file.features
             .validate()
@@ -356,5 +413,109 @@ impl Model {
             training: file.training,
             evaluation: file.evaluation,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bundled() -> serde_json::Value {
+        serde_json::from_str(include_str!("../../../assets/model/nod-paper.json")).expect("json")
+    }
+
+    /// `v` edited by `f`, its checksum made to match, so the field checks behind it are reached.
+    fn signed(f: impl Fn(&mut serde_json::Value)) -> String {
+        let mut v = bundled();
+        f(&mut v);
+        let sum = content_checksum(&v);
+        v[CHECKSUM_KEY] = sum.into();
+        v.to_string()
+    }
+
+    fn refused(text: &str) -> String {
+        Model::from_json(text, Path::new("m.json"))
+            .expect_err("refused")
+            .to_string()
+    }
+
+    #[test]
+    fn the_checksum_covers_values_not_formatting() {
+        let v = bundled();
+        let compact = v.to_string();
+        let m = Model::from_json(&compact, Path::new("m.json")).expect("compact text loads");
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("again.json");
+        m.save(&path).expect("save");
+        let again = Model::load(&path).expect("a saved model loads");
+        assert_eq!(again.net, m.net);
+        assert_eq!(again.normalisation, m.normalisation);
+        let mut edited = v.clone();
+        edited["training"]["command"] = "nod train --something-else".into();
+        assert!(refused(&edited.to_string()).contains("does not match its checksum"));
+    }
+
+    #[test]
+    fn every_field_is_range_checked_even_when_the_checksum_matches() {
+        type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+        let cases: [(&str, Edit); 8] = [
+            (
+                "normalisation.output_std[0] = 1000000000000000000000000000000 is outside",
+                Box::new(|m| m["normalisation"]["output_std"][0] = 1e30.into()),
+            ),
+            (
+                "normalisation.output_mean[2] = 1000 is outside -180..=180",
+                Box::new(|m| m["normalisation"]["output_mean"][2] = 1000.0.into()),
+            ),
+            (
+                "normalisation.input_std[3] = 0 is outside 0.000001..=1000000",
+                Box::new(|m| m["normalisation"]["input_std"][3] = 0.0.into()),
+            ),
+            (
+                "normalisation.input_mean has 41 values, not 42",
+                Box::new(|m| {
+                    m["normalisation"]["input_mean"]
+                        .as_array_mut()
+                        .expect("array")
+                        .pop();
+                }),
+            ),
+            (
+                "architecture 42-4611686018427387904-3 is not 42-H-3 with H ≤ 4096",
+                Box::new(|m| m["architecture"]["hidden"] = (1u64 << 62).into()),
+            ),
+            (
+                "architecture 42-18446744073709551615-3",
+                Box::new(|m| m["architecture"]["hidden"] = u64::MAX.into()),
+            ),
+            (
+                "weight 5 is 10000000, outside ±1000000",
+                Box::new(|m| m["weights"][5] = 1e7.into()),
+            ),
+            (
+                "weight 0 is inf",
+                Box::new(|m| m["weights"][0] = 1e39.into()),
+            ),
+        ];
+        for (needle, edit) in cases {
+            let e = refused(&signed(edit));
+            assert!(e.contains(needle), "{needle}: {e}");
+        }
+    }
+
+    #[test]
+    fn checked_parameter_counts_never_overflow() {
+        let huge = Shape {
+            inputs: 42,
+            hidden: usize::MAX / 8,
+            outputs: 3,
+        };
+        assert_eq!(huge.checked_params(), None);
+        let paper = Shape {
+            inputs: 42,
+            hidden: 80,
+            outputs: 3,
+        };
+        assert_eq!(paper.checked_params(), Some(paper.params()));
     }
 }

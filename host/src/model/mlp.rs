@@ -54,6 +54,20 @@ impl Shape {
             + self.outputs
     }
 
+    /// [`Shape::params`] with checked arithmetic: `None` when the count overflows (a shape read
+    /// from a file is checked with this before anything is allocated).
+    pub fn checked_params(&self) -> Option<usize> {
+        let first = self
+            .hidden
+            .checked_mul(self.inputs)?
+            .checked_add(self.hidden)?;
+        let readout = self
+            .outputs
+            .checked_mul(self.readout_inputs())?
+            .checked_add(self.outputs)?;
+        first.checked_add(readout)
+    }
+
     /// Inputs of the output layer: the hidden units, or the inputs themselves.
     pub fn readout_inputs(&self) -> usize {
         if self.hidden == 0 {

@@ -1,10 +1,12 @@
 //! The model stage: the paper's 42-80-3 back-propagation network, its training (scaled
 //! conjugate gradient), model files, and prediction.
 
+pub mod bundled;
 pub mod file;
 pub mod mlp;
 pub mod ridge;
 pub mod scg;
 pub mod train;
 
+pub use bundled::{Bundled, load_or};
 pub use file::{Model, ModelError};

@@ -234,6 +234,26 @@ fn config_errors_name_the_key_and_the_range() {
 }
 
 #[test]
+fn limits_the_servo_cannot_reach_with_its_zero_offset_are_refused() {
+    let mut c = config();
+    c.joints[0].zero_offset = Ticks(0);
+    let e = c.validate().expect_err("negative angles below tick 0");
+    assert_eq!(
+        (e.axis, e.key, e.value),
+        (Some(Axis::Pitch), "min_deg", -25.0)
+    );
+    assert_eq!(e.min, 0.0);
+    c.joints[0].direction = Direction::Reversed;
+    let e = c
+        .validate()
+        .expect_err("reversed: positive angles below tick 0");
+    assert_eq!((e.key, e.value), ("max_deg", 25.0));
+    let mut c = config();
+    c.joints[1].zero_offset = Ticks(4095 - 600);
+    assert_eq!(c.validate().expect_err("past tick 4095").key, "max_deg");
+}
+
+#[test]
 fn refined_sqrt_is_exact_to_float_precision() {
     for i in 1..10_000 {
         let x = i as f32 * 0.37;

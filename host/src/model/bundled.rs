@@ -1,0 +1,41 @@
+//! The models built into the binary, and the one choice every command makes: the file the
+//! user named, or a bundled model.
+
+use super::{Model, ModelError};
+use std::path::Path;
+
+/// The default model (prosody bank with 100 ms lookahead, linear readout), trained on
+/// ../shared/corpus as the README says.
+const DEFAULT_JSON: &str = include_str!("../../../assets/model/nod-default.json");
+
+/// The live model (prosody bank without lookahead, linear readout) for `nod listen`.
+const LIVE_JSON: &str = include_str!("../../../assets/model/nod-live.json");
+
+/// Which bundled model a command falls back to when none is named.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Bundled {
+    /// For files: `nod predict`, `limits`, `speak`, `eval`.
+    Default,
+    /// For live audio: `nod listen`.
+    Live,
+}
+
+impl Bundled {
+    /// The bundled model itself.
+    pub fn model(self) -> Result<Model, ModelError> {
+        let (json, name) = match self {
+            Self::Default => (DEFAULT_JSON, "(bundled default model)"),
+            Self::Live => (LIVE_JSON, "(bundled live model)"),
+        };
+        Model::from_json(json, Path::new(name))
+    }
+}
+
+/// The model at `path` (an error if it cannot be used, never a silent fallback), or the
+/// bundled one when no path was given.
+pub fn load_or(path: Option<&Path>, fallback: Bundled) -> Result<Model, ModelError> {
+    match path {
+        Some(p) => Model::load(p),
+        None => fallback.model(),
+    }
+}
