@@ -4,32 +4,39 @@ SHELL := /bin/bash
 CARGO ?= cargo
 SAMPLE := assets/speech/arctic_a0007.wav
 
-.PHONY: run test setup lint unit reference-check bench
+.PHONY: run test setup lint robot-build unit reference-check bench
 
 ## The main job: the bundled speech moves the simulated head (features → network → shaper →
 ## Dynamixel bus on a pty → MuJoCo), in real time, and a video of it with the speech. The build
 ## machines have no sound card, hence --no-audio; drop it to hear the speech while it moves.
 run: setup
-	$(CARGO) run --release --quiet -- speak $(SAMPLE) --no-audio --render target/nod-speak.mp4
+	$(CARGO) run --release --quiet --features sim -- speak $(SAMPLE) --no-audio --render target/nod-speak.mp4
 
-## Every test: formatting, lints, no_std build, unit, property and integration tests.
-test: setup lint unit
+## Every test: formatting, lints, no_std build, the robot build, unit, property and integration
+## tests. The workspace builds with the simulated head (cargo feature `sim`).
+test: setup lint robot-build unit
 
 setup:
 	@scripts/setup
 
 lint:
 	$(CARGO) fmt --all --check
-	$(CARGO) clippy --workspace --all-targets --release -- -D warnings
+	$(CARGO) clippy --workspace --all-targets --release --features nod/sim -- -D warnings
+	$(CARGO) clippy -p nod --release -- -D warnings
 	# The shared core must build for the microcontroller: proof that it is no_std.
 	$(CARGO) build -p nod-core --release --target thumbv7em-none-eabihf
 
+## The binary a robot gets from `cargo install --path host`: no simulator, no path into the
+## checkout, runs from anywhere.
+robot-build:
+	scripts/check_robot_build
+
 unit:
-	$(CARGO) test --workspace --release
+	$(CARGO) test --workspace --release --features nod/sim
 
 ## Agreement with librosa and Praat on every real recording at hand (../shared/corpus by path).
 reference-check: setup
-	$(CARGO) build --release --quiet
+	$(CARGO) build --release --quiet --features sim
 	.venv/bin/python tests/fixtures/reference/make_reference.py --compare target/release/nod \
 		$(SAMPLE) $(wildcard ../shared/corpus/clips/*.wav)
 
@@ -37,7 +44,7 @@ reference-check: setup
 bench: setup
 	taskset -c 0 $(CARGO) bench --bench features --bench model
 	$(CARGO) bench -p nod-sim --bench sim
-	$(CARGO) bench -p nod --bench control_loop --bench listen
+	$(CARGO) bench -p nod --features sim --bench control_loop --bench listen
 	scripts/bench_speak_sync
 	scripts/bench_features_vs_python
 	scripts/bench_training_vs_sklearn

@@ -341,6 +341,7 @@ fn a_given_port_or_robot_file_is_honoured_or_refused_never_replaced() {
         vec!["speak", "--no-audio", "--robot", "typo.toml"],
         vec!["scan", "--robot", "typo.toml"],
         vec!["limits", "x.csv", "--robot", "typo.toml"],
+        #[cfg(feature = "sim")]
         vec!["sim", "--robot", "typo.toml"],
     ] {
         let err = fails_in_empty_dir(&cmd);
@@ -383,6 +384,7 @@ fn flags_that_would_do_nothing_are_refused() {
     }
 }
 
+#[cfg(feature = "sim")]
 #[test]
 fn lockstep_says_the_sound_is_not_played() {
     let out = nod(&["speak", "--lockstep"]);
@@ -394,6 +396,7 @@ fn lockstep_says_the_sound_is_not_played() {
     );
 }
 
+#[cfg(feature = "sim")]
 #[test]
 fn telemetry_far_in_the_future_or_going_back_is_refused_before_rendering() {
     let dir = tempfile::tempdir().expect("tmp");

@@ -177,6 +177,6 @@ fn nod_render_makes_a_video_from_telemetry_and_refuses_bad_telemetry() {
     ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("line 2: expected 7 numbers"), "{err}");
+    assert!(err.contains("line 2: 4 fields, expected 7"), "{err}");
     assert!(!bad.exists(), "nothing written");
 }

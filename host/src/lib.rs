@@ -6,6 +6,7 @@
 pub mod audio;
 pub mod bus;
 pub mod corpus;
+pub mod csvfile;
 pub mod eval;
 pub mod features;
 pub mod files;

@@ -114,6 +114,14 @@ impl<'m> LiveTargets<'m> {
         self.source.dropped.load(Ordering::Relaxed)
     }
 
+    /// Errors the input reported, and whether it went away (then the targets ended with it).
+    pub fn input_errors(&self) -> (u64, bool) {
+        (
+            self.source.errors.load(Ordering::Relaxed),
+            self.source.lost.load(Ordering::Acquire),
+        )
+    }
+
     /// Takes what arrived and runs it through; returns how many frames came out.
     fn pump(&mut self, t_s: f64) -> usize {
         let started = Instant::now();

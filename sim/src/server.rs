@@ -86,6 +86,7 @@ pub struct Server {
     world: Arc<Mutex<World>>,
     arrivals: Arc<Mutex<Vec<Instant>>>,
     stop: Arc<AtomicBool>,
+    lockstep: bool,
     thread: Option<JoinHandle<Result<Stats, ServerError>>>,
 }
 
@@ -135,6 +136,7 @@ impl Server {
         let stop = Arc::new(AtomicBool::new(false));
         let arrivals = Arc::new(Mutex::new(Vec::with_capacity(1 << 16)));
         let (w, s, a) = (Arc::clone(&world), Arc::clone(&stop), Arc::clone(&arrivals));
+        let lockstep = matches!(options.clock, Clock::Lockstep { .. });
         let thread = std::thread::Builder::new()
             .name("nod-sim".into())
             .spawn(move || serve(master, slave, &w, &s, &a, options))?;
@@ -143,6 +145,7 @@ impl Server {
             world,
             arrivals,
             stop,
+            lockstep,
             thread: Some(thread),
         })
     }
@@ -164,6 +167,11 @@ impl Server {
             .lock()
             .unwrap_or_else(PoisonError::into_inner)
             .clone()
+    }
+
+    /// Whether it runs in lockstep (time passes per goal packet and by [`Server::advance`]).
+    pub fn is_lockstep(&self) -> bool {
+        self.lockstep
     }
 
     /// Advances simulated time (for a lockstep host that also waits between cycles).

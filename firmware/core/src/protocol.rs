@@ -44,35 +44,16 @@ pub mod instruction {
     pub const BULK_WRITE: u8 = 0x93;
 }
 
-const fn crc_table() -> [u16; 256] {
-    let mut table = [0u16; 256];
-    let mut i = 0;
-    while i < 256 {
-        let mut c = (i as u16) << 8;
-        let mut bit = 0;
-        while bit < 8 {
-            c = if c & 0x8000 != 0 {
-                (c << 1) ^ 0x8005
-            } else {
-                c << 1
-            };
-            bit += 1;
-        }
-        table[i] = c;
-        i += 1;
-    }
-    table
-}
-
-const CRC_TABLE: [u16; 256] = crc_table();
+/// Dynamixel's CRC: CRC-16/UMTS (polynomial 0x8005, initial 0, not reflected, no final xor).
+const CRC: crc::Crc<u16> = crc::Crc::<u16>::new(&crc::CRC_16_UMTS);
 
 /// CRC-16 (polynomial 0x8005, MSB first) continuing from `crc` over `bytes`.
-pub fn crc16(mut crc: u16, bytes: &[u8]) -> u16 {
-    for &b in bytes {
-        let i = ((crc >> 8) ^ u16::from(b)) & 0xFF;
-        crc = (crc << 8) ^ CRC_TABLE[i as usize];
-    }
-    crc
+pub fn crc16(crc: u16, bytes: &[u8]) -> u16 {
+    // Not reflected and no final xor: the register is the CRC, so continuing from a
+    // previous value is starting the digest with it.
+    let mut digest = CRC.digest_with_initial(crc);
+    digest.update(bytes);
+    digest.finalize()
 }
 
 /// Encoding failed: the output buffer is too small or the ID is not addressable.
@@ -178,16 +159,19 @@ enum State {
     Body,
 }
 
-/// Streaming parser: feed bytes one at a time; fixed buffers, no allocation.
+/// Raw bytes of the longest packet the parser takes: every parameter byte stuffed, plus the
+/// header, ID, length, instruction and CRC.
+const MAX_RAW: usize = MAX_PARAMS * 2 + 16;
+
+/// Streaming parser: feed bytes one at a time; fixed buffers (`heapless`), no allocation.
 #[derive(Debug, Clone)]
 pub struct Parser {
     state: State,
     id: u8,
     len: u16,
     /// Raw bytes from the header on (for the CRC).
-    raw: [u8; MAX_PARAMS * 2 + 16],
-    raw_len: usize,
-    params: [u8; MAX_PARAMS],
+    raw: heapless::Vec<u8, MAX_RAW>,
+    params: heapless::Vec<u8, MAX_PARAMS>,
 }
 
 impl Default for Parser {
@@ -203,20 +187,19 @@ impl Parser {
             state: State::Header(0),
             id: 0,
             len: 0,
-            raw: [0; MAX_PARAMS * 2 + 16],
-            raw_len: 0,
-            params: [0; MAX_PARAMS],
+            raw: heapless::Vec::new(),
+            params: heapless::Vec::new(),
         }
     }
 
     /// The last frame's unstuffed parameters.
     pub fn params(&self, frame: &Frame) -> &[u8] {
-        &self.params[..frame.params_len.min(MAX_PARAMS)]
+        &self.params[..frame.params_len.min(self.params.len())]
     }
 
     fn restart(&mut self) {
         self.state = State::Header(0);
-        self.raw_len = 0;
+        self.raw.clear();
     }
 
     /// Takes one byte; returns a frame when one is complete and valid.
@@ -224,8 +207,8 @@ impl Parser {
         match self.state {
             State::Header(k) => {
                 if b == HEADER[k] {
-                    self.raw[k] = b;
-                    self.raw_len = k + 1;
+                    self.raw.truncate(k);
+                    self.push_raw(b);
                     self.state = if k == 3 {
                         State::Id
                     } else {
@@ -238,7 +221,15 @@ impl Parser {
                         (_, 0xFF) => State::Header(1),
                         _ => State::Header(0),
                     };
-                    self.raw[..2].fill(0xFF);
+                    // The header bytes matched so far are all FF: keep as many as now count.
+                    let kept = match self.state {
+                        State::Header(m) => m,
+                        _ => 0,
+                    };
+                    self.raw.clear();
+                    for _ in 0..kept {
+                        self.push_raw(0xFF);
+                    }
                 }
                 Ok(None)
             }
@@ -257,7 +248,7 @@ impl Parser {
             State::Len(_) => {
                 self.len |= u16::from(b) << 8;
                 self.push_raw(b);
-                if self.len < 3 || usize::from(self.len) > self.raw.len() - 7 {
+                if self.len < 3 || usize::from(self.len) > MAX_RAW - 7 {
                     let len = self.len;
                     self.restart();
                     return Err(ParseError::Length(len));
@@ -267,10 +258,10 @@ impl Parser {
             }
             State::Body => {
                 self.push_raw(b);
-                if self.raw_len < 7 + usize::from(self.len) {
+                if self.raw.len() < 7 + usize::from(self.len) {
                     return Ok(None);
                 }
-                let end = self.raw_len;
+                let end = self.raw.len();
                 let received = u16::from_le_bytes([self.raw[end - 2], self.raw[end - 1]]);
                 let computed = crc16(0, &self.raw[..end - 2]);
                 let result = if received != computed {
@@ -285,10 +276,9 @@ impl Parser {
     }
 
     fn push_raw(&mut self, b: u8) {
-        if let Some(slot) = self.raw.get_mut(self.raw_len) {
-            *slot = b;
-            self.raw_len += 1;
-        }
+        // The length check above keeps every packet within MAX_RAW; a full buffer drops
+        // the byte (the CRC then fails) rather than overrun.
+        let _ = self.raw.push(b);
     }
 
     /// Removes stuffing from raw[7..end] into instruction + params.
@@ -297,18 +287,16 @@ impl Parser {
         let Some((&instruction, rest)) = body.split_first() else {
             return Err(ParseError::Length(self.len));
         };
-        let mut n = 0usize;
+        self.params.clear();
         let mut run = if instruction == 0xFF { 1u8 } else { 0 };
         for &b in rest {
             if run == 3 && b == 0xFD {
                 run = 0;
                 continue; // the stuffed byte
             }
-            if n >= MAX_PARAMS {
+            if self.params.push(b).is_err() {
                 return Err(ParseError::Length(self.len));
             }
-            self.params[n] = b;
-            n += 1;
             run = match (run, b) {
                 (0 | 1, 0xFF) => run + 1,
                 (2, 0xFF) => 2,
@@ -319,7 +307,7 @@ impl Parser {
         Ok(Some(Frame {
             id: self.id,
             instruction,
-            params_len: n,
+            params_len: self.params.len(),
         }))
     }
 }

@@ -39,6 +39,11 @@ pub struct Source {
     pub ended: Arc<AtomicBool>,
     /// Samples dropped because the ring was full.
     pub dropped: Arc<AtomicU64>,
+    /// Errors the device or the reader reported (cpal's error callback, failed reads).
+    pub errors: Arc<AtomicU64>,
+    /// Set when the input went away (an unplugged microphone, a failed read): the input has
+    /// then also `ended`, and the command reports it as an error.
+    pub lost: Arc<AtomicBool>,
     /// Take the samples no faster than their rate (a pipe may deliver a whole clip at once;
     /// the head should still move with it as it would be heard).
     pub paced: bool,
@@ -64,14 +69,27 @@ pub fn from_reader(mut input: impl Read + Send + 'static, rate: u32) -> Source {
     let (mut tx, rx) = rtrb::RingBuffer::new(RING_SECONDS * rate as usize);
     let ended = Arc::new(AtomicBool::new(false));
     let dropped = Arc::new(AtomicU64::new(0));
-    let (e, d) = (Arc::clone(&ended), Arc::clone(&dropped));
+    let errors = Arc::new(AtomicU64::new(0));
+    let lost = Arc::new(AtomicBool::new(false));
+    let (e, d, errs, gone) = (
+        Arc::clone(&ended),
+        Arc::clone(&dropped),
+        Arc::clone(&errors),
+        Arc::clone(&lost),
+    );
     let thread = std::thread::spawn(move || {
         let mut buf = [0u8; 4096];
         let mut odd: Option<u8> = None;
         loop {
             let n = match input.read(&mut buf) {
-                Ok(0) | Err(_) => break,
+                Ok(0) => break,
                 Ok(n) => n,
+                Err(err) if err.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(_) => {
+                    errs.fetch_add(1, Ordering::Relaxed);
+                    gone.store(true, Ordering::Release);
+                    break;
+                }
             };
             let mut bytes = buf[..n].iter().copied();
             loop {
@@ -99,6 +117,8 @@ pub fn from_reader(mut input: impl Read + Send + 'static, rate: u32) -> Source {
         rate,
         ended,
         dropped,
+        errors,
+        lost,
         paced: true,
         _keep: Keep::Thread(thread),
     }
@@ -106,20 +126,65 @@ pub fn from_reader(mut input: impl Read + Send + 'static, rate: u32) -> Source {
 
 use super::device_name;
 
-/// The capture callback's whole work (real-time path): each frame's first channel into the
-/// ring; when the ring is full, the sample is counted as dropped. No allocation, no lock.
-pub fn push_frames<T: Copy>(
+/// The capture callback's whole work (real-time path): each frame's channels averaged to mono
+/// (as WAV files are), in any sample format, into the ring; when the ring is full, the sample
+/// is counted as dropped. No allocation, no lock.
+pub fn push_frames<T>(
     tx: &mut rtrb::Producer<f32>,
     data: &[T],
     channels: usize,
     dropped: &AtomicU64,
-    to_f32: impl Fn(T) -> f32,
-) {
-    for frame in data.chunks(channels) {
-        if tx.push(to_f32(frame[0])).is_err() {
+) where
+    T: cpal::Sample,
+    f32: cpal::FromSample<T>,
+{
+    let scale = 1.0 / channels.max(1) as f32;
+    for frame in data.chunks(channels.max(1)) {
+        let sum: f32 = frame.iter().map(|v| v.to_sample::<f32>()).sum();
+        if tx.push(sum * scale).is_err() {
             dropped.fetch_add(1, Ordering::Relaxed);
         }
     }
+}
+
+/// What the error callback records (real-time path: two atomics, nothing else).
+#[derive(Clone)]
+struct Health {
+    errors: Arc<AtomicU64>,
+    lost: Arc<AtomicBool>,
+    ended: Arc<AtomicBool>,
+}
+
+impl Health {
+    fn on_error(&self, e: &cpal::Error) {
+        use cpal::ErrorKind as K;
+        self.errors.fetch_add(1, Ordering::Relaxed);
+        if matches!(e.kind(), K::DeviceNotAvailable | K::StreamInvalidated) {
+            self.lost.store(true, Ordering::Release);
+            self.ended.store(true, Ordering::Release);
+        }
+    }
+}
+
+/// An input stream of samples of type `T`, mixed to mono into `tx`.
+fn input_stream<T>(
+    dev: &cpal::Device,
+    config: cpal::StreamConfig,
+    mut tx: rtrb::Producer<f32>,
+    dropped: Arc<AtomicU64>,
+    health: Health,
+) -> Result<cpal::Stream, cpal::Error>
+where
+    T: cpal::SizedSample + Send + 'static,
+    f32: cpal::FromSample<T>,
+{
+    let channels = usize::from(config.channels).max(1);
+    dev.build_input_stream::<T, _, _>(
+        config,
+        move |data, _| push_frames(&mut tx, data, channels, &dropped),
+        move |e| health.on_error(&e),
+        None,
+    )
 }
 
 /// The default (or named) microphone, mono (its first channel), at 16 kHz when it offers it.
@@ -148,40 +213,51 @@ pub fn microphone(name: Option<&str>) -> Result<Source, CaptureError> {
         .map_err(|e| err(e.to_string()))?
         .collect();
     let want = super::MODEL_RATE_HZ;
+    // 16 kHz in the device's own format when it offers it (no resampling), 16-bit first.
+    let at_16k = |r: &&cpal::SupportedStreamConfigRange| {
+        r.min_sample_rate() <= want && want <= r.max_sample_rate()
+    };
     let pick = ranges
         .iter()
-        .filter(|r| r.sample_format() == cpal::SampleFormat::I16)
-        .find(|r| r.min_sample_rate() <= want && want <= r.max_sample_rate())
+        .filter(at_16k)
+        .min_by_key(|r| r.sample_format() != cpal::SampleFormat::I16)
         .map(|r| r.with_sample_rate(want))
         .or_else(|| dev.default_input_config().ok())
         .ok_or_else(|| err("no usable input configuration".into()))?;
     let rate = pick.sample_rate();
-    let channels = usize::from(pick.channels()).max(1);
-    let (mut tx, rx) = rtrb::RingBuffer::new(RING_SECONDS * rate as usize);
+    let (tx, rx) = rtrb::RingBuffer::new(RING_SECONDS * rate as usize);
     let dropped = Arc::new(AtomicU64::new(0));
-    let d = Arc::clone(&dropped);
-    let on_error = |_e: cpal::Error| {};
+    let health = Health {
+        errors: Arc::new(AtomicU64::new(0)),
+        lost: Arc::new(AtomicBool::new(false)),
+        ended: Arc::new(AtomicBool::new(false)),
+    };
+    let (d, h, config) = (Arc::clone(&dropped), health.clone(), pick.config());
+    use cpal::SampleFormat as F;
     let stream = match pick.sample_format() {
-        cpal::SampleFormat::I16 => dev.build_input_stream::<i16, _, _>(
-            pick.config(),
-            move |data, _| push_frames(&mut tx, data, channels, &d, |v| f32::from(v) / 32768.0),
-            on_error,
-            None,
-        ),
-        _ => dev.build_input_stream::<f32, _, _>(
-            pick.config(),
-            move |data, _| push_frames(&mut tx, data, channels, &d, |v| v),
-            on_error,
-            None,
-        ),
+        F::I8 => input_stream::<i8>(&dev, config, tx, d, h),
+        F::I16 => input_stream::<i16>(&dev, config, tx, d, h),
+        F::I24 => input_stream::<cpal::I24>(&dev, config, tx, d, h),
+        F::I32 => input_stream::<i32>(&dev, config, tx, d, h),
+        F::I64 => input_stream::<i64>(&dev, config, tx, d, h),
+        F::U8 => input_stream::<u8>(&dev, config, tx, d, h),
+        F::U16 => input_stream::<u16>(&dev, config, tx, d, h),
+        F::U24 => input_stream::<cpal::U24>(&dev, config, tx, d, h),
+        F::U32 => input_stream::<u32>(&dev, config, tx, d, h),
+        F::U64 => input_stream::<u64>(&dev, config, tx, d, h),
+        F::F32 => input_stream::<f32>(&dev, config, tx, d, h),
+        F::F64 => input_stream::<f64>(&dev, config, tx, d, h),
+        other => return Err(err(format!("its sample format {other} is not PCM"))),
     }
     .map_err(|e| err(e.to_string()))?;
     stream.play().map_err(|e| err(e.to_string()))?;
     Ok(Source {
         samples: rx,
         rate,
-        ended: Arc::new(AtomicBool::new(false)),
+        ended: health.ended,
         dropped,
+        errors: health.errors,
+        lost: health.lost,
         paced: false,
         _keep: Keep::Stream(stream),
     })
@@ -195,19 +271,67 @@ mod tests {
     fn the_capture_callback_neither_allocates_nor_blocks() {
         let (mut tx, mut rx) = rtrb::RingBuffer::new(8);
         let dropped = AtomicU64::new(0);
-        let data: [i16; 12] = [100, -1, 200, -2, 300, -3, 400, -4, 500, -5, 600, -6];
+        let data: [i16; 12] = [100, -2, 200, -4, 300, -6, 400, -8, 500, -10, 600, -12];
         assert_no_alloc::assert_no_alloc(|| {
-            push_frames(&mut tx, &data, 2, &dropped, |v| f32::from(v) / 32768.0);
-            push_frames(&mut tx, &data, 2, &dropped, |v| f32::from(v) / 32768.0);
+            push_frames(&mut tx, &data, 2, &dropped);
+            push_frames(&mut tx, &data, 2, &dropped);
         });
         let got: Vec<f32> = std::iter::from_fn(|| rx.pop().ok()).collect();
         assert_eq!(got.len(), 8, "the ring's capacity");
-        assert_eq!(got[0], 100.0 / 32768.0);
-        assert_eq!(got[6], 100.0 / 32768.0, "second callback, first frame");
+        assert_eq!(got[0], 49.0 / 32768.0, "the channels averaged");
+        assert_eq!(got[6], 49.0 / 32768.0, "second callback, first frame");
         assert_eq!(
             dropped.load(Ordering::Relaxed),
             4,
             "the rest counted as dropped"
         );
+    }
+
+    #[test]
+    fn every_pcm_format_is_mixed_to_the_same_mono_signal() {
+        let (mut tx, mut rx) = rtrb::RingBuffer::new(16);
+        let dropped = AtomicU64::new(0);
+        push_frames(&mut tx, &[0.5f32, -0.25, 0.25], 3, &dropped);
+        push_frames(&mut tx, &[16384i16, 0], 2, &dropped);
+        push_frames(&mut tx, &[0.5f64], 1, &dropped);
+        push_frames(&mut tx, &[192u8, 128], 2, &dropped);
+        push_frames(&mut tx, &[1i32 << 30], 1, &dropped);
+        let got: Vec<f32> = std::iter::from_fn(|| rx.pop().ok()).collect();
+        let want = [0.5 / 3.0, 0.25, 0.5, 0.25, 0.5];
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-6, "{got:?}");
+        }
+    }
+
+    /// A reader whose second read fails, as a pipe whose writer crashed may.
+    struct Failing(u8);
+    impl Read for Failing {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            self.0 += 1;
+            if self.0 == 1 {
+                buf[..4].copy_from_slice(&[0, 64, 0, 192]);
+                Ok(4)
+            } else {
+                Err(std::io::Error::other("broken"))
+            }
+        }
+    }
+
+    #[test]
+    fn a_failed_read_is_counted_and_marks_the_input_lost() {
+        let mut src = from_reader(Failing(0), 16_000);
+        while !src.ended.load(Ordering::Acquire) {
+            std::thread::yield_now();
+        }
+        assert!(src.lost.load(Ordering::Acquire));
+        assert_eq!(src.errors.load(Ordering::Relaxed), 1);
+        assert_eq!(src.samples.pop(), Ok(0.5));
+        assert_eq!(src.samples.pop(), Ok(-0.5));
+        let clean = from_reader(std::io::Cursor::new(vec![0u8; 4]), 16_000);
+        while !clean.ended.load(Ordering::Acquire) {
+            std::thread::yield_now();
+        }
+        assert!(!clean.lost.load(Ordering::Acquire));
     }
 }

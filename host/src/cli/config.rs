@@ -6,7 +6,6 @@ use anyhow::{Result, bail};
 use nod::bus::servos::{Servos, addr};
 use nod::robot::{DEFAULT_TOML, Robot};
 use nod_core::Axis;
-use nod_sim::server::Options;
 use std::path::PathBuf;
 
 /// `nod config …`
@@ -50,7 +49,7 @@ pub fn run(cmd: &Command) -> Result<()> {
         }
         Command::Apply { target } => {
             let (robot, dest) = target.resolve()?;
-            let mut c = connect(&robot, &dest, Options::default())?;
+            let mut c = connect(&robot, &dest, false)?;
             c.servos.check_models()?;
             apply(&mut c.servos, &robot)?;
             eprintln!("nod: configured and verified 3 servos on {}", c.path);

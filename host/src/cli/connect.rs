@@ -2,13 +2,28 @@
 //! robot.toml's; `auto` = discovery), or an in-process simulated head on a pty (`--sim`, or no
 //! robot configured and no port given). A port the user names is always the real bus.
 
-use super::sim::world_for;
 use anyhow::Result;
 use nod::bus::port;
 use nod::bus::servos::Servos;
 use nod::robot::Robot;
-use nod_sim::server::{Options, Server};
 use std::path::PathBuf;
+use std::time::Duration;
+
+/// The in-process simulated head serving a bus.
+#[cfg(feature = "sim")]
+pub type SimHead = nod_sim::server::Server;
+/// Built without the simulator: there is never a simulated head.
+#[cfg(not(feature = "sim"))]
+pub enum SimHead {}
+
+/// The refusal of a build without the simulator, for a command that would need it.
+#[cfg(not(feature = "sim"))]
+pub fn no_sim() -> anyhow::Error {
+    anyhow::anyhow!(
+        "this nod was built without the simulated head (cargo feature `sim`): name the robot's \
+         serial port with --port or in robot.toml, or build nod with `--features sim`"
+    )
+}
 
 /// Which robot a command drives (the options speak, listen, scan, jog and config apply share).
 #[derive(clap::Args)]
@@ -54,16 +69,50 @@ pub struct Connection {
     /// The servos.
     pub servos: Servos,
     /// The simulated head, when the bus is simulated.
-    pub sim: Option<Server>,
+    pub sim: Option<SimHead>,
     /// The port's path.
     pub path: String,
 }
 
-/// Opens the bus at `dest` for `robot` (a simulated one run with `options`).
-pub fn connect(robot: &Robot, dest: &Destination, options: Options) -> Result<Connection> {
+impl Connection {
+    /// Lets `d` pass for the head: simulated time in lockstep, else the wall clock.
+    pub fn settle(&self, d: Duration) {
+        match &self.sim {
+            #[cfg(feature = "sim")]
+            Some(s) if s.is_lockstep() => s.advance(d.as_secs_f64()),
+            _ => std::thread::sleep(d),
+        }
+    }
+
+    /// Whether time only passes when told ([`Connection::settle`]): a lockstep simulated head.
+    pub fn is_lockstep(&self) -> bool {
+        match &self.sim {
+            #[cfg(feature = "sim")]
+            Some(s) => s.is_lockstep(),
+            _ => false,
+        }
+    }
+}
+
+/// Opens the bus at `dest` for `robot`; a simulated head runs in lockstep (one control period
+/// per goal packet) when `lockstep`, else in real time.
+pub fn connect(robot: &Robot, dest: &Destination, lockstep: bool) -> Result<Connection> {
     match dest {
+        #[cfg(feature = "sim")]
         Destination::Sim => {
-            let server = Server::start(world_for(robot)?, options)?;
+            use nod_sim::server::{Clock, Options, Server};
+            let clock = if lockstep {
+                Clock::Lockstep {
+                    period_s: 1.0 / f64::from(robot.shaper.control_rate_hz),
+                }
+            } else {
+                Clock::RealTime
+            };
+            let options = Options {
+                clock,
+                ..Options::default()
+            };
+            let server = Server::start(super::sim::world_for(robot)?, options)?;
             let path = server.path().display().to_string();
             let servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
             Ok(Connection {
@@ -71,6 +120,11 @@ pub fn connect(robot: &Robot, dest: &Destination, options: Options) -> Result<Co
                 sim: Some(server),
                 path,
             })
+        }
+        #[cfg(not(feature = "sim"))]
+        Destination::Sim => {
+            let _ = lockstep;
+            Err(no_sim())
         }
         Destination::Port(p) => {
             let path = port::resolve(p)?;

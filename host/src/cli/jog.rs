@@ -7,7 +7,6 @@ use anyhow::{Result, bail};
 use nod_core::Axis;
 use nod_core::shaper::{Idle, Shaper};
 use nod_core::units::Degrees;
-use nod_sim::server::{Clock, Options};
 use std::time::{Duration, Instant};
 
 /// Arguments of `nod jog`.
@@ -43,13 +42,7 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let i = axis as usize;
     // A simulated head runs in lockstep: each goal packet is one control period.
-    let options = Options {
-        clock: Clock::Lockstep {
-            period_s: 1.0 / f64::from(robot.shaper.control_rate_hz),
-        },
-        ..Options::default()
-    };
-    let mut c = connect(&robot, &dest, options)?;
+    let mut c = connect(&robot, &dest, true)?;
     c.servos.check_ready()?;
     let (present, _) = c.servos.present()?;
     let joints = robot.shaper.joints;
@@ -97,17 +90,14 @@ pub fn run(args: &Args) -> Result<()> {
         if (o.setpoint[i].0 - target.0).abs() < 0.05 || t > limit_s {
             break;
         }
-        if c.sim.is_none() {
+        if !c.is_lockstep() {
             let due = start + Duration::from_secs_f64(t);
             std::thread::sleep(due.saturating_duration_since(Instant::now()));
         }
     }
     // Let the servo settle, then report where it is.
     let settle = Duration::from_millis(300);
-    match &c.sim {
-        Some(s) => s.advance(settle.as_secs_f64()),
-        None => std::thread::sleep(settle),
-    }
+    c.settle(settle);
     let (now, _) = c.servos.present()?;
     let at = joints[i].to_degrees(now[i]);
     println!(

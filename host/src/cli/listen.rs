@@ -9,7 +9,6 @@ use nod::audio::capture::{from_reader, microphone};
 use nod::bus::control::{Plan, WallClock, run_with};
 use nod::live::LiveTargets;
 use nod::motion::Trajectory;
-use nod_sim::server::Options;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -49,7 +48,7 @@ pub fn run(args: &Args) -> Result<()> {
     if !(8_000..=192_000).contains(&args.rate) {
         bail!("--rate must be 8000..=192000 Hz, not {}", args.rate);
     }
-    let mut c = connect(&robot, &dest, Options::default())?;
+    let mut c = connect(&robot, &dest, false)?;
     c.servos.check_ready()?;
     let source = if args.stdin {
         from_reader(std::io::stdin(), args.rate)
@@ -99,8 +98,9 @@ pub fn run(args: &Args) -> Result<()> {
     let mut hops = live.stats.hop_s.clone();
     hops.sort_by(f64::total_cmp);
     let median_us = hops.get(hops.len() / 2).map_or(0.0, |h| h * 1e6);
+    let (input_errors, input_lost) = live.input_errors();
     eprintln!(
-        "nod listen: {} frames, {} samples dropped, processing median {median_us:.1} µs per hop",
+        "nod listen: {} frames, {} samples dropped, {input_errors} input errors, processing median {median_us:.1} µs per hop",
         live.stats.frames,
         live.dropped()
     );
@@ -114,6 +114,10 @@ pub fn run(args: &Args) -> Result<()> {
         out.commit()?;
     }
     match result {
+        Ok(_) if input_lost => bail!(
+            "the audio input went away after {} frames ({input_errors} errors); the head eased to neutral",
+            live.stats.frames
+        ),
         Ok(s) => {
             eprintln!(
                 "nod listen: {:.2} s, {} setpoints, {} bus errors retried{}",

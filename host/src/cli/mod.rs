@@ -11,8 +11,10 @@ mod listen;
 mod output;
 mod plot;
 mod predict;
+#[cfg(feature = "sim")]
 mod render;
 mod scan;
+#[cfg(feature = "sim")]
 mod sim;
 mod speak;
 mod train;
@@ -52,8 +54,10 @@ enum Command {
     /// Move one joint to an angle or by a step, and print where it is.
     Jog(jog::Args),
     /// Serve the simulated head's Dynamixel bus on a pseudo-terminal (like a U2D2).
+    #[cfg(feature = "sim")]
     Sim(sim::Args),
     /// Render a video of the simulated head from its telemetry, with the speech.
+    #[cfg(feature = "sim")]
     Render(render::Args),
 }
 
@@ -68,10 +72,12 @@ pub fn run() -> ExitCode {
         Command::Config(cmd) => config::run(&cmd),
         Command::Limits(args) => limits::run(&args),
         Command::Speak(args) => speak::run_cmd(&args),
+        #[cfg(feature = "sim")]
         Command::Sim(args) => sim::run(&args),
         Command::Scan(args) => scan::run(&args),
         Command::Listen(args) => listen::run(&args),
         Command::Jog(args) => jog::run(&args),
+        #[cfg(feature = "sim")]
         Command::Render(args) => render::run(&args),
     };
     match result {

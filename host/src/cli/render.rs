@@ -51,37 +51,32 @@ pub fn read_telemetry(path: &Path) -> Result<Vec<(f64, [f64; 3])>> {
     parse_telemetry(&text, &path.display().to_string())
 }
 
-/// Simulated angles over time from telemetry CSV text (`name` says where it came from).
+/// Simulated angles over time from telemetry CSV text (`name` says where it came from):
+/// finite numbers, times that never go back and span at most [`MAX_DURATION_S`].
 pub fn parse_telemetry(text: &str, name: &str) -> Result<Vec<(f64, [f64; 3])>> {
-    let mut lines = text.lines();
-    if lines.next().map(str::trim) != Some(TELEMETRY_HEADER) {
-        bail!("{name}: not nod telemetry (expected the header `{TELEMETRY_HEADER}`)");
-    }
-    let mut rows = Vec::new();
-    for (i, line) in lines.enumerate() {
-        let v: Vec<f64> = line
-            .split(',')
-            .map(|x| x.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .ok()
-            .filter(|v: &Vec<f64>| v.len() == 7 && v.iter().all(|x| x.is_finite()))
-            .with_context(|| format!("{name} line {}: expected 7 numbers", i + 2))?;
-        if rows.last().is_some_and(|r: &(f64, [f64; 3])| v[0] < r.0) {
-            bail!("{name} line {}: time {} goes back", i + 2, v[0]);
+    let header: Vec<&str> = TELEMETRY_HEADER.split(',').collect();
+    let mut rows: Vec<(f64, [f64; 3])> = Vec::new();
+    nod::csvfile::for_each_row(text.as_bytes(), &header, |_, r| {
+        let mut v = [0.0f64; 7];
+        for (i, slot) in v.iter_mut().enumerate() {
+            *slot = nod::csvfile::number(r, i, header[i])?;
+            if !slot.is_finite() {
+                return Err(format!("{} is {slot}", header[i]));
+            }
         }
-        if rows.first().is_some_and(|r| v[0] - r.0 > MAX_DURATION_S) {
-            bail!(
-                "{name} line {}: time {} s is more than {MAX_DURATION_S} s after the first row: \
-                 nod renders at most that much",
-                i + 2,
+        if rows.last().is_some_and(|last| v[0] < last.0) {
+            return Err(format!("time {} goes back", v[0]));
+        }
+        if rows.first().is_some_and(|first| v[0] - first.0 > MAX_DURATION_S) {
+            return Err(format!(
+                "time {} s is more than {MAX_DURATION_S} s after the first row: nod renders at most that much",
                 v[0]
-            );
+            ));
         }
         rows.push((v[0], [v[4], v[5], v[6]]));
-    }
-    if rows.is_empty() {
-        bail!("{name}: no telemetry rows");
-    }
+        Ok(())
+    })
+    .with_context(|| format!("{name}: not usable nod telemetry"))?;
     Ok(rows)
 }
 

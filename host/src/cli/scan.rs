@@ -4,7 +4,6 @@
 use super::connect::{Destination, Target, connect};
 use anyhow::Result;
 use nod_core::servo::Model;
-use nod_sim::server::Options;
 
 /// Arguments of `nod scan`.
 #[derive(clap::Args)]
@@ -24,7 +23,7 @@ const RATES: [u32; 8] = [
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
     let (robot, dest) = args.target.resolve()?;
-    let mut c = connect(&robot, &dest, Options::default())?;
+    let mut c = connect(&robot, &dest, false)?;
     if dest == Destination::Sim {
         eprintln!("nod scan: the simulated head (a pty ignores the baud rate)");
     }

@@ -1,6 +1,7 @@
 //! The head-rotation CSV: `frame,time_s,pitch_deg,yaw_deg,roll_deg,valid` at 25 frames/s.
 
 use super::{Angles, Bracket, bracket, lerp};
+use crate::csvfile::{for_each_row, number};
 use std::path::Path;
 
 const COLUMNS: [&str; 6] = [
@@ -53,59 +54,36 @@ impl Pose {
 
 /// Reads and checks a head-track CSV; the error says which line and column is wrong.
 pub fn read_pose(path: &Path) -> Result<Pose, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().trim().split(',').collect();
-    if header != COLUMNS {
-        return Err(format!(
-            "header is {:?}, expected {}",
-            header.join(","),
-            COLUMNS.join(",")
-        ));
-    }
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
     let mut pose = Pose {
         times_s: vec![],
         angles: vec![],
         valid: vec![],
     };
-    for (i, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let line_no = i + 2;
-        let f: Vec<&str> = line.trim().split(',').collect();
-        if f.len() != COLUMNS.len() {
-            return Err(format!("line {line_no}: {} fields, expected 6", f.len()));
-        }
+    for_each_row(file, &COLUMNS, |_, r| {
         let num = |c: usize| -> Result<f64, String> {
-            let v: f64 = f[c].parse().map_err(|_| {
-                format!(
-                    "line {line_no}: {} = {:?} is not a number",
-                    COLUMNS[c], f[c]
-                )
-            })?;
+            let v = number(r, c, COLUMNS[c])?;
             if v.is_finite() {
                 Ok(v)
             } else {
-                Err(format!("line {line_no}: {} is {v}", COLUMNS[c]))
+                Err(format!("{} is {v}", COLUMNS[c]))
             }
         };
         let t = num(1)?;
         if pose.times_s.last().is_some_and(|&last| t <= last) {
-            return Err(format!("line {line_no}: time_s {t} does not increase"));
+            return Err(format!("time_s {t} does not increase"));
         }
-        pose.times_s.push(t);
-        pose.angles
-            .push([num(2)? as f32, num(3)? as f32, num(4)? as f32]);
-        pose.valid.push(match f[5] {
+        let angles = [num(2)? as f32, num(3)? as f32, num(4)? as f32];
+        let valid = match &r[5] {
             "1" => true,
             "0" => false,
-            other => {
-                return Err(format!(
-                    "line {line_no}: valid = {other:?}, expected 0 or 1"
-                ));
-            }
-        });
-    }
-    if pose.times_s.is_empty() {
-        return Err("no rows".to_string());
-    }
+            other => return Err(format!("valid = {other:?}, expected 0 or 1")),
+        };
+        pose.times_s.push(t);
+        pose.angles.push(angles);
+        pose.valid.push(valid);
+        Ok(())
+    })
+    .map_err(|e| e.to_string())?;
     Ok(pose)
 }

@@ -166,3 +166,13 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn the_crc_continues_across_chunks_as_over_the_whole() {
+    let ping = [0xFF, 0xFF, 0xFD, 0x00, 0x01, 0x03, 0x00, 0x01];
+    assert_eq!(crc16(0, &ping), 0x4E19, "the e-manual's ping example");
+    for split in 0..=ping.len() {
+        let (a, b) = ping.split_at(split);
+        assert_eq!(crc16(crc16(0, a), b), 0x4E19, "split at {split}");
+    }
+}

@@ -1,0 +1,194 @@
+//! `nod speak` on the simulated head: faults, telemetry, the video, and how the goals lined up
+//! with the sound as the simulator saw them arrive.
+
+use super::{Args, clock, finish, report_audio, start_audio};
+use crate::cli::render::render;
+use crate::cli::sim::world_for;
+use anyhow::Result;
+use nod::audio::playback::{Playback, WhenHeard};
+use nod::bus::control::{Plan, Summary, run};
+use nod::bus::servos::Servos;
+use nod::robot::Robot;
+use nod_sim::faults::Faults;
+use nod_sim::render::Look;
+use nod_sim::server::{self, Server};
+use std::io::Write;
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+
+/// Telemetry collected in memory from the in-process simulator.
+#[derive(Clone, Default)]
+struct Sink(Arc<Mutex<Vec<u8>>>);
+
+impl Write for Sink {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Speaks `input` on an in-process simulated head.
+pub(super) fn run_sim(
+    args: &Args,
+    robot: &Robot,
+    input: &Path,
+    plan: &mut Plan<'_>,
+    stop: &AtomicBool,
+    period_s: f64,
+) -> Result<()> {
+    let mut faults = Faults::none();
+    for spec in &args.fault {
+        faults.add_spec(spec)?;
+    }
+    let sink = Sink::default();
+    let options = server::Options {
+        clock: if args.lockstep {
+            server::Clock::Lockstep { period_s }
+        } else {
+            server::Clock::RealTime
+        },
+        wire_timing: false,
+        faults,
+        telemetry: Some(Box::new(sink.clone())),
+    };
+    let sim = Server::start(world_for(robot)?, options)?;
+    let path = sim.path().display().to_string();
+    let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
+    let mut sync = None;
+    let result = servos
+        .check_ready()
+        .map_err(anyhow::Error::from)
+        .and_then(|_| {
+            let audio = start_audio(args, input, plan)?;
+            let r = run(&mut servos, plan, &mut clock(args, audio.as_ref()), stop);
+            report_audio(audio.as_ref());
+            if let (Some(p), Ok(s)) = (&audio, &r) {
+                sync = Some(sync_offsets(
+                    p,
+                    s,
+                    &sim.goal_arrivals(),
+                    period_s,
+                    plan.lead_s,
+                ));
+            }
+            Ok(r)
+        });
+    drop(servos);
+    if let Some(rows) = &sync {
+        report_sync(rows, args.sync_log.as_deref())?;
+    }
+    sim.stop()?;
+    let telemetry = sink
+        .0
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .clone();
+    if let Some(p) = &args.telemetry {
+        nod::files::AtomicFile::write_whole(p, &telemetry)?;
+    }
+    let shown = (!args.lockstep).then_some(period_s);
+    let outcome = finish(result?, shown, "simulated head");
+    if let Some(out) = &args.render {
+        let text = String::from_utf8_lossy(&telemetry);
+        let rows = crate::cli::render::parse_telemetry(&text, "the simulated head's telemetry")?;
+        let look = Look {
+            width: 640,
+            height: 480,
+            fast: false,
+        };
+        let n = render(&rows, out, Some(input), None, 30, look)?;
+        eprintln!(
+            "nod speak: wrote {} ({n} frames at 30 fps, with the speech)",
+            out.display()
+        );
+    }
+    outcome
+}
+
+/// How the goals lined up with the sound.
+struct SyncRows {
+    /// Per setpoint: (audio time its target was taken at, when its goal arrived − when that
+    /// audio was heard, seconds). With a lead L the goal is meant to arrive L early.
+    rows: Vec<(f64, f64)>,
+    /// Setpoints whose audio was queued in the device when its clock jumped (left out).
+    ambiguous: usize,
+}
+
+fn sync_offsets(
+    playback: &Playback,
+    s: &Summary,
+    arrivals: &[std::time::Instant],
+    period_s: f64,
+    lead_s: f64,
+) -> SyncRows {
+    // The first goal packet is the start (goals := present), before the first setpoint.
+    let goals = arrivals.get(1..).unwrap_or_default();
+    let mut ambiguous = 0;
+    let rows = goals
+        .iter()
+        .enumerate()
+        .filter_map(|(k, at)| {
+            let tau = s.start_s + (k + 1) as f64 * period_s + lead_s;
+            if tau > playback.duration_s() {
+                return None;
+            }
+            // The stretch of playback tau was in: after an underrun the rest is heard later,
+            // and the goals sent before it were right for their own stretch.
+            let heard = match playback.heard_at(tau) {
+                WhenHeard::At(i) => i,
+                WhenHeard::Ambiguous => {
+                    ambiguous += 1;
+                    return None;
+                }
+                WhenHeard::NotStarted => return None,
+            };
+            let offset = if *at >= heard {
+                at.duration_since(heard).as_secs_f64()
+            } else {
+                -heard.duration_since(*at).as_secs_f64()
+            };
+            Some((tau, offset))
+        })
+        .collect();
+    SyncRows { rows, ambiguous }
+}
+
+fn report_sync(sync: &SyncRows, csv: Option<&Path>) -> Result<()> {
+    let rows = &sync.rows;
+    if let Some(p) = csv {
+        let mut text = String::from("audio_s,arrival_minus_heard_ms\n");
+        for (t, o) in rows {
+            text.push_str(&format!("{t:.3},{:.3}\n", o * 1e3));
+        }
+        nod::files::AtomicFile::write_whole(p, text.as_bytes())?;
+    }
+    let mut v: Vec<f64> = rows.iter().map(|r| r.1 * 1e3).collect();
+    if v.is_empty() {
+        return Ok(());
+    }
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    v.sort_by(f64::total_cmp);
+    let mut abs: Vec<f64> = v.iter().map(|x| x.abs()).collect();
+    abs.sort_by(f64::total_cmp);
+    eprintln!(
+        "nod speak: goal arrival − audio heard over {} setpoints: mean {mean:.2} ms, median {:.2} ms, |offset| p95 {:.2} ms",
+        v.len(),
+        v[v.len() / 2],
+        abs[(abs.len() - 1) * 95 / 100]
+    );
+    if sync.ambiguous > 0 {
+        eprintln!(
+            "nod speak: {} setpoints left out: their sound was queued in the device when its \
+             clock jumped, so when it was heard is not known",
+            sync.ambiguous
+        );
+    }
+    Ok(())
+}
