@@ -1,7 +1,9 @@
 //! First canonical correlation of two 3-D trajectories: the largest correlation between any
 //! linear combination of one and any of the other. Computed as the largest singular value of
-//! Lx⁻¹ Sxy Ly⁻ᵀ (Cholesky factors of the covariances), via a Jacobi eigen-solve of the 3×3
-//! symmetric matrix MᵀM. Axes without variance are left out; with none left it is undefined.
+//! Lx⁻¹ Sxy Ly⁻ᵀ (Cholesky factors of the covariances, nalgebra), via the symmetric
+//! eigen-solve of MᵀM. Axes without variance are left out; with none left it is undefined.
+
+use nalgebra::{DMatrix, SymmetricEigen};
 
 type M3 = [[f64; 3]; 3];
 
@@ -44,104 +46,19 @@ pub fn first_canonical_correlation(a: &[[f64; 3]], b: &[[f64; 3]]) -> Option<f64
     if ka.is_empty() || kb.is_empty() {
         return None;
     }
-    let sub = |s: &M3, r: &[usize], c: &[usize]| -> Vec<Vec<f64>> {
-        r.iter()
-            .map(|&i| c.iter().map(|&j| s[i][j]).collect())
-            .collect()
-    };
-    let la = cholesky(&sub(&saa, &ka, &ka))?;
-    let lb = cholesky(&sub(&sbb, &kb, &kb))?;
-    // M = La⁻¹ Sab Lb⁻ᵀ
-    let sab = sub(&sab, &ka, &kb);
-    let left = forward_solve(&la, &sab);
-    let m_t = forward_solve(&lb, &transpose(&left));
-    let m = transpose(&m_t);
-    let mtm: Vec<Vec<f64>> = (0..kb.len())
-        .map(|i| {
-            (0..kb.len())
-                .map(|j| (0..ka.len()).map(|k| m[k][i] * m[k][j]).sum())
-                .collect()
-        })
-        .collect();
-    let largest = jacobi_eigenvalues(mtm).into_iter().fold(0.0, f64::max);
+    let sub =
+        |s: &M3, r: &[usize], c: &[usize]| DMatrix::from_fn(r.len(), c.len(), |i, j| s[r[i]][c[j]]);
+    let la = sub(&saa, &ka, &ka).cholesky()?.unpack();
+    let lb = sub(&sbb, &kb, &kb).cholesky()?.unpack();
+    // M = La⁻¹ Sab Lb⁻ᵀ; its largest singular value is the first canonical correlation.
+    let left = la.solve_lower_triangular(&sub(&sab, &ka, &kb))?;
+    let m = lb.solve_lower_triangular(&left.transpose())?.transpose();
+    let largest = SymmetricEigen::new(m.transpose() * &m)
+        .eigenvalues
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
     Some(largest.max(0.0).sqrt().min(1.0))
-}
-
-fn transpose(a: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    let (r, c) = (a.len(), a.first().map_or(0, Vec::len));
-    (0..c).map(|j| (0..r).map(|i| a[i][j]).collect()).collect()
-}
-
-pub(crate) fn cholesky(s: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
-    let n = s.len();
-    let mut l = vec![vec![0.0; n]; n];
-    for i in 0..n {
-        for j in 0..=i {
-            let sum: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
-            if i == j {
-                let d = s[i][i] - sum;
-                if d <= 0.0 {
-                    return None;
-                }
-                l[i][j] = d.sqrt();
-            } else {
-                l[i][j] = (s[i][j] - sum) / l[j][j];
-            }
-        }
-    }
-    Some(l)
-}
-
-/// Solves L X = B for lower-triangular L.
-pub(crate) fn forward_solve(l: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    let n = l.len();
-    let cols = b.first().map_or(0, Vec::len);
-    let mut x = vec![vec![0.0; cols]; n];
-    for c in 0..cols {
-        for i in 0..n {
-            let sum: f64 = (0..i).map(|k| l[i][k] * x[k][c]).sum();
-            x[i][c] = (b[i][c] - sum) / l[i][i];
-        }
-    }
-    x
-}
-
-/// Eigenvalues of a small symmetric matrix (cyclic Jacobi rotations).
-fn jacobi_eigenvalues(mut a: Vec<Vec<f64>>) -> Vec<f64> {
-    let n = a.len();
-    for _ in 0..100 {
-        let off: f64 = (0..n)
-            .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
-            .map(|(i, j)| a[i][j] * a[i][j])
-            .sum();
-        if off < 1e-24 {
-            break;
-        }
-        for p in 0..n {
-            for q in p + 1..n {
-                if a[p][q].abs() < 1e-300 {
-                    continue;
-                }
-                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                // A ← Jᵀ A J: rotate columns p, q, then rows p, q.
-                for row in a.iter_mut() {
-                    let (akp, akq) = (row[p], row[q]);
-                    row[p] = c * akp - s * akq;
-                    row[q] = s * akp + c * akq;
-                }
-                let (row_p, row_q) = (a[p].clone(), a[q].clone());
-                for (k, (apk, aqk)) in row_p.into_iter().zip(row_q).enumerate() {
-                    a[p][k] = c * apk - s * aqk;
-                    a[q][k] = s * apk + c * aqk;
-                }
-            }
-        }
-    }
-    (0..n).map(|i| a[i][i]).collect()
 }
 
 #[cfg(test)]

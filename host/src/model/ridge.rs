@@ -12,8 +12,8 @@
 use super::mlp::{Mlp, Shape};
 use super::train::{Normalisation, TrainError, Trained};
 use crate::corpus::Clip;
-use crate::eval::cca::{cholesky, forward_solve};
 use crate::features::FEATURE_DIM;
+use nalgebra::DMatrix;
 
 /// Smallest per-clip standard deviation an axis is divided by, degrees (a still axis is not
 /// blown up into noise).
@@ -133,34 +133,28 @@ fn solve(rows: &[([f64; FEATURE_DIM], [f64; 3], f64)], lambda: f64) -> Option<We
             ym[k] += w * y[k] / total;
         }
     }
-    let mut a = vec![vec![0.0; FEATURE_DIM]; FEATURE_DIM];
-    let mut c = vec![vec![0.0; 3]; FEATURE_DIM];
+    let mut a = DMatrix::<f64>::zeros(FEATURE_DIM, FEATURE_DIM);
+    let mut c = DMatrix::<f64>::zeros(FEATURE_DIM, 3);
     for (x, y, w) in rows {
         let xc: [f64; FEATURE_DIM] = std::array::from_fn(|j| x[j] - xm[j]);
         for i in 0..FEATURE_DIM {
             let wx = w / total * xc[i];
-            for (aij, xj) in a[i].iter_mut().zip(&xc) {
-                *aij += wx * xj;
+            for (j, xj) in xc.iter().enumerate() {
+                a[(i, j)] += wx * xj;
             }
             for k in 0..3 {
-                c[i][k] += wx * (y[k] - ym[k]);
+                c[(i, k)] += wx * (y[k] - ym[k]);
             }
         }
     }
-    for (i, row) in a.iter_mut().enumerate() {
-        row[i] += lambda.max(1e-12);
+    for i in 0..FEATURE_DIM {
+        a[(i, i)] += lambda.max(1e-12);
     }
-    let l = cholesky(&a)?;
-    let z = forward_solve(&l, &c);
-    // Back substitution: Lᵀ W = Z.
-    let mut sol = vec![vec![0.0; 3]; FEATURE_DIM];
-    for k in 0..3 {
-        for i in (0..FEATURE_DIM).rev() {
-            let sum: f64 = (i + 1..FEATURE_DIM).map(|j| l[j][i] * sol[j][k]).sum();
-            sol[i][k] = (z[i][k] - sum) / l[i][i];
-        }
+    let sol = a.cholesky()?.solve(&c);
+    if sol.iter().any(|v| !v.is_finite()) {
+        return None;
     }
-    let w: [[f64; FEATURE_DIM]; 3] = std::array::from_fn(|k| std::array::from_fn(|j| sol[j][k]));
+    let w: [[f64; FEATURE_DIM]; 3] = std::array::from_fn(|k| std::array::from_fn(|j| sol[(j, k)]));
     let b = std::array::from_fn(|k| ym[k] - (0..FEATURE_DIM).map(|j| w[k][j] * xm[j]).sum::<f64>());
     Some((w, b))
 }
