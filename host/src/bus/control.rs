@@ -203,6 +203,18 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// Records one setpoint: its angles, the peaks, the time at a limit.
+    fn add_setpoint(&mut self, o: &nod_core::shaper::Output, dt: f64) {
+        record(&mut self.setpoints_deg, o.setpoint.map(|d| f64::from(d.0)));
+        for i in 0..3 {
+            let a = f64::from(o.setpoint[i].0);
+            self.peak_deg[i] = self.peak_deg[i].max(a.abs());
+            if o.at_limit[i] {
+                self.time_at_limit_s[i] += dt;
+            }
+        }
+    }
+
     /// The p-th percentile (0..=100) of |period − nominal|, seconds.
     pub fn jitter_percentile_s(&self, nominal_s: f64, p: f64) -> f64 {
         let mut d: Vec<f64> = self
@@ -271,37 +283,13 @@ pub fn run_with(
     stop: &AtomicBool,
 ) -> Result<Summary, RunError> {
     let mut summary = Summary::default();
-    let fail = |error: BusError, mut summary: Summary, joint, servos: &Servos| {
-        summary.retries = servos.stats.retries;
-        summary.setpoints = servos.stats.setpoints;
-        RunError {
-            error,
-            summary: Box::new(summary),
-            joint,
-        }
-    };
-    let ids = servos.joints().map(|j| j.id);
-    // Start from where the head is: goals := present, then torque on. No jump.
-    let (present, _) = match servos.present() {
+    let present = match start(servos, plan) {
         Ok(p) => p,
         Err(e) => {
             let j = joint_of(servos, &e);
             return Err(fail(e, summary, j, servos));
         }
     };
-    let watchdog = (plan.watchdog_ms / 20).min(127) as u8;
-    let started = ids
-        .iter()
-        .try_for_each(|&id| {
-            servos.write(id, super::servos::addr::BUS_WATCHDOG, &[0])?;
-            servos.write(id, super::servos::addr::BUS_WATCHDOG, &[watchdog])
-        })
-        .and_then(|()| servos.write_goals(present, [true; 3]))
-        .and_then(|()| servos.set_torque(&ids, true));
-    if let Err(e) = started {
-        let j = joint_of(servos, &e);
-        return Err(fail(e, summary, j, servos));
-    }
     let mut shaper = Shaper::new(plan.shaper);
     let dt = f64::from(shaper.dt());
     let t0 = clock.now_s();
@@ -313,33 +301,24 @@ pub fn run_with(
     summary.periods_s.reserve(expected);
     summary.setpoints_deg.reserve(expected);
     summary.cycles_s.reserve(expected);
-    let mut active = [true; 3];
-    let mut fault: Option<(BusError, Option<usize>)> = None;
+    let mut end = Ending {
+        active: [true; 3],
+        fault: None,
+        last_present: to_degrees(servos, present).map(|d| f64::from(d.0)),
+    };
+    summary.start_present_deg = end.last_present;
     let mut stopping = false;
     let mut last_write: Option<Instant> = None;
-    let mut last_present = to_degrees(servos, present).map(|d| f64::from(d.0));
-    summary.start_present_deg = last_present;
     let mut k: u64 = 0;
     loop {
         k += 1;
         let t = k as f64 * dt;
-        // Holding, not sleeping: silence on the bus longer than the watchdog would stop the
-        // servos for good. A read changes no goal (each goal packet stays one setpoint). Each
-        // false return took a period of wall time, and a clock must not stand still forever
-        // (the playback clock falls back to the wall clock), so even Ctrl-C waits here: an
-        // ease-out run faster than real time would break the shaper's speed limits.
-        while !clock.wait_until_within(t0 + t, dt) {
-            summary.held_periods += 1;
-            // Only a lost port ends the hold: any other fault shows again in the next cycle's
-            // reads, which handle it.
-            if let Err(e @ BusError::PortGone(_)) = servos.present() {
-                return Err(fail(e, summary, None, servos));
-            }
+        if let Err(e) = hold_until_due(servos, clock, t0 + t, dt, &mut summary) {
+            return Err(fail(e, summary, None, servos));
         }
-        let end = targets.end_s();
-        let budget = end + tail;
+        let end_s = targets.end_s();
         let wants_stop = stop.load(Ordering::Relaxed) && !stopping;
-        if (t > end || wants_stop || fault.is_some()) && !stopping {
+        if (t > end_s || wants_stop || end.fault.is_some()) && !stopping {
             stopping = true;
             summary.interrupted = wants_stop;
             shaper.stop(t as f32);
@@ -355,64 +334,20 @@ pub fn run_with(
             );
         }
         last_write = Some(now);
-        if let Err(e) = servos.write_goals(goals, active) {
+        if let Err(e) = servos.write_goals(goals, end.active) {
             summary.duration_s = t;
             return Err(fail(e, summary, None, servos));
         }
-        record(
-            &mut summary.setpoints_deg,
-            o.setpoint.map(|d| f64::from(d.0)),
-        );
-        for i in 0..3 {
-            let a = f64::from(o.setpoint[i].0);
-            summary.peak_deg[i] = summary.peak_deg[i].max(a.abs());
-            if o.at_limit[i] {
-                summary.time_at_limit_s[i] += dt;
-            }
-        }
+        summary.add_setpoint(&o, dt);
         summary.duration_s = t;
-        if o.phase == Phase::Stopped || t > budget {
+        if o.phase == Phase::Stopped || t > end_s + tail {
             break;
         }
-        if fault.is_some() {
+        if end.fault.is_some() {
             // Open loop while the healthy joints ease out: a lost servo would stall each read.
             continue;
         }
-        let checked = servos.present().and_then(|(p, alerts)| {
-            last_present = to_degrees(servos, p).map(|d| f64::from(d.0));
-            // The slow-rate reads take turns, so no cycle carries more than one of them. An armed
-            // watchdog takes every other temperature turn: a servo it stopped refuses goals
-            // without a word (Sync Write has no reply), so it must be asked.
-            let every = u64::from(plan.health_every.max(2));
-            let watchdog_turn = plan.watchdog_ms > 0 && (k / every) % 2 == 1;
-            if k.is_multiple_of(every) && watchdog_turn {
-                if let Some(i) = servos.watchdog_fired()? {
-                    return Err(BusError::WatchdogFired {
-                        id: ids[i],
-                        axis: nod_core::Axis::ALL[i].name(),
-                    });
-                }
-            } else if k.is_multiple_of(every) {
-                let t = servos.temperatures()?;
-                for (peak, t) in summary.peak_temperature_c.iter_mut().zip(t) {
-                    *peak = (*peak).max(t);
-                }
-            } else if k % every == every / 2 {
-                let c = servos.currents()?;
-                for (peak, c) in summary.peak_current_raw.iter_mut().zip(c) {
-                    *peak = (*peak).max(c.unsigned_abs());
-                }
-            }
-            // Every reply carries the alert bit; the register says which error it is.
-            match servos.hardware_error(alerts)? {
-                Some((i, status)) => Err(BusError::Hardware {
-                    id: ids[i],
-                    axis: nod_core::Axis::ALL[i].name(),
-                    status,
-                }),
-                None => Ok(()),
-            }
-        });
+        let checked = check_health(servos, plan, k, &mut summary, &mut end.last_present);
         record(&mut summary.cycles_s, now.elapsed().as_secs_f64());
         match checked {
             Ok(()) => {}
@@ -420,38 +355,152 @@ pub fn run_with(
             Err(e) => {
                 let j = joint_of(servos, &e);
                 if let Some(i) = j {
-                    active[i] = false;
+                    end.active[i] = false;
                 }
-                fault = Some((e, j));
+                end.fault = Some((e, j));
             }
         }
     }
-    // Where the healthy joints ended, read one by one (this also makes sure every goal sent
-    // has been taken by the bus before torque is handled).
-    for i in (0..3).filter(|&i| active[i]) {
-        if let Ok(v) = servos.read_value(ids[i], super::servos::addr::PRESENT_POSITION, 4) {
-            last_present[i] = f64::from(servos.joints()[i].to_degrees(Ticks(v as i32)).0);
+    finish(servos, plan, end, summary)
+}
+
+/// The run's error with what it did until then.
+fn fail(error: BusError, mut summary: Summary, joint: Option<usize>, servos: &Servos) -> RunError {
+    summary.retries = servos.stats().retries;
+    summary.setpoints = servos.stats().setpoints;
+    RunError {
+        error,
+        summary: Box::new(summary),
+        joint,
+    }
+}
+
+/// Start from where the head is: the Bus Watchdog re-armed, goals := present, then torque
+/// on. No jump. Returns the present positions.
+fn start(servos: &mut Servos, plan: &Plan<'_>) -> Result<[Ticks; 3], BusError> {
+    let ids = servos.joints().map(|j| j.id);
+    let (present, _) = servos.present()?;
+    let watchdog = (plan.watchdog_ms / 20).min(127) as u8;
+    for &id in &ids {
+        servos.write(id, super::servos::addr::BUS_WATCHDOG, &[0])?;
+        servos.write(id, super::servos::addr::BUS_WATCHDOG, &[watchdog])?;
+    }
+    servos.write_goals(present, [true; 3])?;
+    servos.set_torque(&ids, true)?;
+    Ok(present)
+}
+
+/// Waits for the period due at `due_s`, holding the goals while the clock says it has not
+/// come. Holding, not sleeping: silence on the bus longer than the watchdog would stop the
+/// servos for good. A read changes no goal (each goal packet stays one setpoint). Each false
+/// return took a period of wall time, and a clock must not stand still forever (the playback
+/// clock falls back to the wall clock), so even Ctrl-C waits here: an ease-out run faster
+/// than real time would break the shaper's speed limits. Only a lost port ends the hold: any
+/// other fault shows again in the next cycle's reads, which handle it.
+fn hold_until_due(
+    servos: &mut Servos,
+    clock: &mut impl Clock,
+    due_s: f64,
+    dt: f64,
+    summary: &mut Summary,
+) -> Result<(), BusError> {
+    while !clock.wait_until_within(due_s, dt) {
+        summary.held_periods += 1;
+        if let Err(e @ BusError::PortGone(_)) = servos.present() {
+            return Err(e);
         }
     }
-    summary.final_present_deg = last_present;
-    let healthy: Vec<u8> = (0..3).filter(|&i| active[i]).map(|i| ids[i]).collect();
-    let torque = if fault.is_some() {
+    Ok(())
+}
+
+/// The steady state's reads after each goal: present positions every cycle, and one of the
+/// slow-rate reads (watchdog, temperature, current) in turn, then the hardware error of any
+/// servo that raised its alert bit.
+fn check_health(
+    servos: &mut Servos,
+    plan: &Plan<'_>,
+    k: u64,
+    summary: &mut Summary,
+    last_present: &mut [f64; 3],
+) -> Result<(), BusError> {
+    let ids = servos.joints().map(|j| j.id);
+    let (p, alerts) = servos.present()?;
+    *last_present = to_degrees(servos, p).map(|d| f64::from(d.0));
+    // The slow-rate reads take turns, so no cycle carries more than one of them. An armed
+    // watchdog takes every other temperature turn: a servo it stopped refuses goals without a
+    // word (Sync Write has no reply), so it must be asked.
+    let every = u64::from(plan.health_every.max(2));
+    let watchdog_turn = plan.watchdog_ms > 0 && (k / every) % 2 == 1;
+    if k.is_multiple_of(every) && watchdog_turn {
+        if let Some(i) = servos.watchdog_fired()? {
+            return Err(BusError::WatchdogFired {
+                id: ids[i],
+                axis: nod_core::Axis::ALL[i].name(),
+            });
+        }
+    } else if k.is_multiple_of(every) {
+        let t = servos.temperatures()?;
+        for (peak, t) in summary.peak_temperature_c.iter_mut().zip(t) {
+            *peak = (*peak).max(t);
+        }
+    } else if k % every == every / 2 {
+        let c = servos.currents()?;
+        for (peak, c) in summary.peak_current_raw.iter_mut().zip(c) {
+            *peak = (*peak).max(c.unsigned_abs());
+        }
+    }
+    // Every reply carries the alert bit; the register says which error it is.
+    match servos.hardware_error(alerts)? {
+        Some((i, status)) => Err(BusError::Hardware {
+            id: ids[i],
+            axis: nod_core::Axis::ALL[i].name(),
+            status,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// How the loop ended: which joints are still driven, the fault if any, where the head was.
+struct Ending {
+    active: [bool; 3],
+    fault: Option<(BusError, Option<usize>)>,
+    last_present: [f64; 3],
+}
+
+/// After the ease-out: where the healthy joints ended, read one by one (this also makes sure
+/// every goal sent has been taken by the bus before torque is handled), then torque as the
+/// plan says for a clean end or a fault.
+fn finish(
+    servos: &mut Servos,
+    plan: &Plan<'_>,
+    mut end: Ending,
+    mut summary: Summary,
+) -> Result<Summary, RunError> {
+    let ids = servos.joints().map(|j| j.id);
+    for i in (0..3).filter(|&i| end.active[i]) {
+        if let Ok(v) = servos.read_value(ids[i], super::servos::addr::PRESENT_POSITION, 4) {
+            end.last_present[i] = f64::from(servos.joints()[i].to_degrees(Ticks(v as i32)).0);
+        }
+    }
+    summary.final_present_deg = end.last_present;
+    let healthy: Vec<u8> = (0..3).filter(|&i| end.active[i]).map(|i| ids[i]).collect();
+    let torque = if end.fault.is_some() {
         plan.on_fault
     } else {
         plan.at_end
     };
     if torque == Torque::TorqueOff
         && let Err(e) = servos.set_torque(&healthy, false)
-        && fault.is_none()
+        && end.fault.is_none()
     {
         let j = joint_of(servos, &e);
         return Err(fail(e, summary, j, servos));
     }
-    match fault {
+    match end.fault {
         Some((error, joint)) => Err(fail(error, summary, joint, servos)),
         None => {
-            summary.retries = servos.stats.retries;
-            summary.setpoints = servos.stats.setpoints;
+            summary.retries = servos.stats().retries;
+            summary.setpoints = servos.stats().setpoints;
             Ok(summary)
         }
     }

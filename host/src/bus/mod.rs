@@ -3,6 +3,7 @@
 //! real robot and the simulated head (whose bus is a pty).
 
 pub mod control;
+mod error;
 pub mod port;
 pub mod servos;
 mod transfer;

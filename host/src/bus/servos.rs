@@ -3,7 +3,9 @@
 //! (`bus::transfer`), every ID of a Sync Read is checked, and a reply that fails is read
 //! again on its own, so one timeout is retried before a servo counts as lost.
 
-use super::transfer::write_error;
+use super::error::write_error;
+pub use super::error::{BusError, BusStats, hardware_error_names};
+use super::transfer::Link;
 use dynamixel2::instructions::SyncWriteData;
 use dynamixel2::instructions::instruction_id::{PING, READ, WRITE};
 use nod_core::Axis;
@@ -42,140 +44,16 @@ pub mod addr {
     pub const PRESENT_TEMPERATURE: u16 = 146;
 }
 
-/// What went wrong on the bus, naming the servo.
-#[derive(Debug, thiserror::Error)]
-pub enum BusError {
-    /// The port could not be opened.
-    #[error("{port}: cannot open the serial port: {error}")]
-    Open {
-        /// The port.
-        port: String,
-        /// OS error.
-        error: std::io::Error,
-    },
-    /// A servo did not answer, also on the retry.
-    #[error("servo {id} ({axis}) does not answer (no reply after one retry)")]
-    Silent {
-        /// Its ID.
-        id: u8,
-        /// Its joint.
-        axis: &'static str,
-    },
-    /// A servo reports a hardware error (Hardware Error Status bits).
-    #[error("servo {id} ({axis}) reports a hardware error: {}", hardware_error_names(*.status))]
-    Hardware {
-        /// Its ID.
-        id: u8,
-        /// Its joint.
-        axis: &'static str,
-        /// Hardware Error Status.
-        status: u8,
-    },
-    /// A servo's Bus Watchdog fired: nod was silent on the bus for longer than it allows, and
-    /// the servo now holds its position and refuses goals.
-    #[error(
-        "servo {id} ({axis}): its Bus Watchdog fired (nod was silent on the bus for longer than \
-         robot.toml's watchdog_ms); it holds its position and refuses goals until re-armed"
-    )]
-    WatchdogFired {
-        /// Its ID.
-        id: u8,
-        /// Its joint.
-        axis: &'static str,
-    },
-    /// A servo's reply arrived damaged (bad CRC, wrong ID or length), also on the retry.
-    #[error("servo {id} ({axis}): damaged reply: {detail}")]
-    Damaged {
-        /// Its ID.
-        id: u8,
-        /// Its joint.
-        axis: &'static str,
-        /// What was wrong with it.
-        detail: String,
-    },
-    /// A servo refused an instruction (its status error code), or the packet could not be
-    /// built.
-    #[error("servo {id} ({axis}): {detail}")]
-    Protocol {
-        /// Its ID.
-        id: u8,
-        /// Its joint.
-        axis: &'static str,
-        /// What it said.
-        detail: String,
-    },
-    /// The servo at an ID is another model than `robot.toml` says.
-    #[error("servo {id} ({axis}) is model number {found}, but robot.toml says {expected}")]
-    WrongModel {
-        /// Its ID.
-        id: u8,
-        /// Its joint.
-        axis: &'static str,
-        /// Model number it reports.
-        found: u16,
-        /// The configured model.
-        expected: &'static str,
-    },
-    /// A servo's own settings would make it refuse nod's goals (silently: a Sync Write has no
-    /// reply), so nothing is moved.
-    #[error("servo {id} ({axis}): {detail}; `nod config apply` writes robot.toml's settings")]
-    NotConfigured {
-        /// Its ID.
-        id: u8,
-        /// Its joint.
-        axis: &'static str,
-        /// Which setting, its value and what robot.toml needs.
-        detail: String,
-    },
-    /// The serial port failed (unplugged adapter, closed pty).
-    #[error("the serial port went away: {0}")]
-    PortGone(std::io::Error),
-}
-
-/// Names of the Hardware Error Status bits that are set.
-pub fn hardware_error_names(status: u8) -> String {
-    let names = [
-        (0x01, "input voltage"),
-        (0x04, "overheating"),
-        (0x08, "motor encoder"),
-        (0x10, "electrical shock"),
-        (0x20, "overload"),
-    ];
-    let set: Vec<&str> = names
-        .iter()
-        .filter(|(bit, _)| status & bit != 0)
-        .map(|(_, n)| *n)
-        .collect();
-    if set.is_empty() {
-        format!("status 0x{status:02X}")
-    } else {
-        set.join(", ")
-    }
-}
-
-/// Counters for the summary.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct BusStats {
-    /// Replies that failed once and were retried.
-    pub retries: u64,
-    /// Status packets that arrived for no pending request (late replies), skipped.
-    pub stale: u64,
-    /// Goal-position Sync Writes sent.
-    pub setpoints: u64,
-}
-
 /// The three joints' servos on one bus.
 pub struct Servos {
-    pub(super) bus: dynamixel2::Bus<Vec<u8>, Vec<u8>>,
-    pub(super) joints: [Joint; 3],
-    /// Counters.
-    pub stats: BusStats,
+    link: Link,
+    joints: [Joint; 3],
 }
 
 impl std::fmt::Debug for Servos {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Servos")
-            .field("stats", &self.stats)
+            .field("stats", &self.link.stats)
             .finish()
     }
 }
@@ -187,11 +65,16 @@ impl Servos {
             port: port.to_string(),
             error,
         })?;
+        let axes = std::array::from_fn(|i| (joints[i].id, Axis::ALL[i].name()));
         Ok(Self {
-            bus,
+            link: Link::new(bus, axes),
             joints,
-            stats: BusStats::default(),
         })
+    }
+
+    /// The bus's counters so far.
+    pub fn stats(&self) -> BusStats {
+        self.link.stats
     }
 
     /// The joints.
@@ -199,29 +82,18 @@ impl Servos {
         &self.joints
     }
 
-    pub(super) fn ids(&self) -> [u8; 3] {
-        self.joints.map(|j| j.id)
-    }
-
-    pub(super) fn axis_of(&self, id: u8) -> &'static str {
-        self.joints
-            .iter()
-            .position(|j| j.id == id)
-            .map_or("unknown joint", |i| Axis::ALL[i].name())
-    }
-
     /// Reads a 1-, 2- or 4-byte little-endian value (signed for 2 and 4 bytes).
     pub fn read_value(&mut self, id: u8, address: u16, size: u16) -> Result<i64, BusError> {
         let a = address.to_le_bytes();
         let p = [a[0], a[1], size as u8, 0];
         Ok(match size {
-            1 => i64::from(self.transfer::<1>(id, READ, &p)?.0[0]),
-            2 => i64::from(i16::from_le_bytes(self.transfer::<2>(id, READ, &p)?.0)),
-            4 => i64::from(i32::from_le_bytes(self.transfer::<4>(id, READ, &p)?.0)),
+            1 => i64::from(self.link.transfer::<1>(id, READ, &p)?.0[0]),
+            2 => i64::from(i16::from_le_bytes(self.link.transfer::<2>(id, READ, &p)?.0)),
+            4 => i64::from(i32::from_le_bytes(self.link.transfer::<4>(id, READ, &p)?.0)),
             _ => {
                 return Err(BusError::Protocol {
                     id,
-                    axis: self.axis_of(id),
+                    axis: self.link.axis_of(id),
                     detail: format!("cannot read a {size}-byte value"),
                 });
             }
@@ -234,14 +106,14 @@ impl Servos {
         let n = 2 + data.len().min(8);
         p[..2].copy_from_slice(&address.to_le_bytes());
         p[2..n].copy_from_slice(&data[..n - 2]);
-        self.transfer::<0>(id, WRITE, &p[..n]).map(|_| ())
+        self.link.transfer::<0>(id, WRITE, &p[..n]).map(|_| ())
     }
 
     /// Pings each joint's servo and checks it is the configured model.
     pub fn check_models(&mut self) -> Result<[u8; 3], BusError> {
         let mut firmware = [0; 3];
         for (i, j) in self.joints.into_iter().enumerate() {
-            let (p, _) = self.transfer::<3>(j.id, PING, &[])?;
+            let (p, _) = self.link.transfer::<3>(j.id, PING, &[])?;
             let model = u16::from_le_bytes([p[0], p[1]]);
             if model != j.model.number() {
                 return Err(BusError::WrongModel {
@@ -309,7 +181,7 @@ impl Servos {
 
     /// Present positions (pitch, yaw, roll), and each reply's alert bit.
     pub fn present(&mut self) -> Result<([Ticks; 3], [bool; 3]), BusError> {
-        let (d, alert) = self.sync_read_block::<4>(addr::PRESENT_POSITION)?;
+        let (d, alert) = self.link.sync_read_block::<4>(addr::PRESENT_POSITION)?;
         Ok((d.map(|b| Ticks(i32::from_le_bytes(b))), alert))
     }
 
@@ -319,19 +191,19 @@ impl Servos {
     /// Velocity would often hold `FF FF FD` (−1 then a position ending in 0xFD), which needs
     /// byte stuffing, and dynamixel2 0.9.1 does not unstuff `FF FF FF FD FD` correctly.
     pub fn currents(&mut self) -> Result<[i16; 3], BusError> {
-        let (d, _) = self.sync_read_block::<2>(addr::PRESENT_CURRENT)?;
+        let (d, _) = self.link.sync_read_block::<2>(addr::PRESENT_CURRENT)?;
         Ok(d.map(i16::from_le_bytes))
     }
 
     /// Present Temperature of every joint, °C.
     pub fn temperatures(&mut self) -> Result<[u8; 3], BusError> {
-        let (d, _) = self.sync_read_block::<1>(addr::PRESENT_TEMPERATURE)?;
+        let (d, _) = self.link.sync_read_block::<1>(addr::PRESENT_TEMPERATURE)?;
         Ok(d.map(|b| b[0]))
     }
 
     /// The first joint whose Bus Watchdog has fired (it reads −1 then).
     pub fn watchdog_fired(&mut self) -> Result<Option<usize>, BusError> {
-        let (d, _) = self.sync_read_block::<1>(addr::BUS_WATCHDOG)?;
+        let (d, _) = self.link.sync_read_block::<1>(addr::BUS_WATCHDOG)?;
         Ok(d.iter().position(|b| b[0] == 0xFF))
     }
 
@@ -353,10 +225,11 @@ impl Servos {
         if n == 0 {
             return Ok(());
         }
-        self.bus
+        self.link
+            .bus
             .sync_write(addr::GOAL_POSITION, 4, &data[..n])
             .map_err(|e| write_error(e, 0xFE, "all joints"))?;
-        self.stats.setpoints += 1;
+        self.link.stats.setpoints += 1;
         Ok(())
     }
 
@@ -376,6 +249,6 @@ impl Servos {
 
     /// Direct access for `scan` and `config apply`.
     pub fn raw(&mut self) -> &mut dynamixel2::Bus<Vec<u8>, Vec<u8>> {
-        &mut self.bus
+        &mut self.link.bus
     }
 }

@@ -3,7 +3,7 @@
 //! not mistaken for the current one, as dynamixel2's helpers do), damaged packets are skipped,
 //! and the retry policy is one retry after a timeout, two after damaged replies.
 
-use super::servos::{BusError, Servos};
+use super::error::{BusError, BusStats, write_error};
 use dynamixel2::ReadError;
 use dynamixel2::instructions::instruction_id::{READ, SYNC_READ};
 use dynamixel2::instructions::packet_id::BROADCAST;
@@ -19,20 +19,6 @@ fn port_failure(e: &std::io::Error) -> bool {
     )
 }
 
-/// A failed write: the port's fault, except a packet too large for the buffer.
-pub(super) fn write_error(e: dynamixel2::WriteError, id: u8, axis: &'static str) -> BusError {
-    match e {
-        dynamixel2::WriteError::Write(e) | dynamixel2::WriteError::DiscardBuffer(e) => {
-            BusError::PortGone(e)
-        }
-        other => BusError::Protocol {
-            id,
-            axis,
-            detail: other.to_string(),
-        },
-    }
-}
-
 /// How waiting for replies ended, for the ones that did not come.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Shortfall {
@@ -42,7 +28,37 @@ enum Shortfall {
     Damaged,
 }
 
-impl Servos {
+/// The bus beneath the servo layer: framing by dynamixel2, and which joint each ID is (for
+/// the errors).
+pub(super) struct Link {
+    pub(super) bus: dynamixel2::Bus<Vec<u8>, Vec<u8>>,
+    axes: [(u8, &'static str); 3],
+    pub(super) stats: BusStats,
+}
+
+impl Link {
+    pub(super) fn new(
+        bus: dynamixel2::Bus<Vec<u8>, Vec<u8>>,
+        axes: [(u8, &'static str); 3],
+    ) -> Self {
+        Self {
+            bus,
+            axes,
+            stats: BusStats::default(),
+        }
+    }
+
+    fn ids(&self) -> [u8; 3] {
+        self.axes.map(|a| a.0)
+    }
+
+    pub(super) fn axis_of(&self, id: u8) -> &'static str {
+        self.axes
+            .iter()
+            .find(|a| a.0 == id)
+            .map_or("unknown joint", |a| a.1)
+    }
+
     /// Sends one instruction packet.
     fn send(&mut self, id: u8, instruction: u8, params: &[u8]) -> Result<(), BusError> {
         let axis = self.axis_of(id);

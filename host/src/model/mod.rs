@@ -3,6 +3,7 @@
 
 pub mod bundled;
 pub mod file;
+pub mod fitted;
 pub mod mlp;
 pub mod ridge;
 pub mod scg;

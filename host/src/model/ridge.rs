@@ -9,8 +9,8 @@
 //! construction, and a robot head that barely moves reads as dead. This trades MSE (which
 //! rewards timidity) for liveliness; correlations and CCA do not change.
 
+use super::fitted::{Normalisation, TrainError, Trained};
 use super::mlp::{Mlp, Shape};
-use super::train::{Normalisation, TrainError, Trained};
 use crate::corpus::Clip;
 use crate::features::FEATURE_DIM;
 use nalgebra::DMatrix;
