@@ -4,7 +4,7 @@ SHELL := /bin/bash
 CARGO ?= cargo
 SAMPLE := assets/speech/arctic_a0007.wav
 
-.PHONY: run test setup lint robot-build unit reference-check bench
+.PHONY: run test setup lint robot-build unit fuzz reference-check bench
 
 ## The main job: the bundled speech moves the simulated head (features → network → shaper →
 ## Dynamixel bus on a pty → MuJoCo), in real time, and a video of it with the speech. The build
@@ -14,7 +14,7 @@ run: setup
 
 ## Every test: formatting, lints, no_std build, the robot build, unit, property and integration
 ## tests. The workspace builds with the simulated head (cargo feature `sim`).
-test: setup lint robot-build unit
+test: setup lint robot-build unit fuzz
 
 setup:
 	@scripts/setup
@@ -33,6 +33,10 @@ robot-build:
 
 unit:
 	$(CARGO) test --workspace --release --features nod/sim
+
+## Coverage-guided fuzzing of every parser and decoder, 7 s per target (49 s in all).
+fuzz:
+	scripts/fuzz 7
 
 ## Agreement with librosa and Praat on every real recording at hand (../shared/corpus by path).
 reference-check: setup

@@ -84,11 +84,26 @@ impl Link {
         let deadline = Instant::now() + self.reply_window(ids.len(), N);
         let mut damaged = false;
         while out.iter().any(Option::is_none) {
-            match self.bus.read_status_response_deadline(deadline) {
-                Ok(p) => {
-                    let k = ids.iter().position(|&id| id == p.packet_id());
-                    match (k, <[u8; N]>::try_from(p.parameters())) {
-                        (Some(k), Ok(d)) if out[k].is_none() => out[k] = Some((d, p.alert())),
+            // dynamixel2 0.9.1 panics on a status packet too short to hold its error byte
+            // (LEN = 3: slicing 9..8 in `read_status_response_deadline`); noise on a real bus
+            // can look like one. The packet is consumed before the panic, so it is caught
+            // here and counted as a damaged reply (tests/bus_guard.rs holds both sides).
+            let bus = &mut self.bus;
+            let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
+                bus.read_status_response_deadline(deadline).map(|p| {
+                    let data = <[u8; N]>::try_from(p.parameters()).ok();
+                    (p.packet_id(), data, p.alert())
+                })
+            }));
+            let Ok(read) = read else {
+                damaged = true;
+                continue;
+            };
+            match read {
+                Ok((id, data, alert)) => {
+                    let k = ids.iter().position(|&i| i == id);
+                    match (k, data) {
+                        (Some(k), Some(d)) if out[k].is_none() => out[k] = Some((d, alert)),
                         _ => self.stats.stale += 1,
                     }
                 }

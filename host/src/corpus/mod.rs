@@ -17,7 +17,7 @@ use crate::audio::{AudioError, SpeechFile};
 use crate::features::{FEATURE_DIM, FeatureConfig, FeatureError, extract};
 use std::path::{Path, PathBuf};
 
-pub use pose::{Pose, read_pose};
+pub use pose::{Pose, parse_pose, read_pose};
 
 /// Head angles in degrees: pitch (+ chin down), yaw (+ toward the speaker's right), roll.
 pub type Angles = [f32; 3];
@@ -277,19 +277,28 @@ pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Corpus, CorpusError> {
     })
 }
 
-/// (clip, split, speaker) rows, or `None` without a manifest.
-type ManifestRows = Vec<(String, Split, String)>;
+/// (clip, split, speaker) rows of a manifest.
+pub type ManifestRows = Vec<(String, Split, String)>;
 
+/// The manifest at `path`, or `None` when there is none.
 fn read_manifest(path: &Path) -> Result<Option<ManifestRows>, CorpusError> {
+    match std::fs::File::open(path) {
+        Ok(f) => parse_manifest(f, path).map(Some),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        // A manifest that is there but cannot be read is not the absence of one.
+        Err(e) => Err(CorpusError::Manifest {
+            manifest: path.to_path_buf(),
+            detail: format!("cannot be read: {e}"),
+        }),
+    }
+}
+
+/// Parses a tab-separated manifest (`clip`, `split` and optionally `speaker` columns) from
+/// `file` (`path` names it in errors): every row a clip named once, `train` or `test`.
+pub fn parse_manifest(file: impl std::io::Read, path: &Path) -> Result<ManifestRows, CorpusError> {
     let err = |detail: String| CorpusError::Manifest {
         manifest: path.to_path_buf(),
         detail,
-    };
-    let file = match std::fs::File::open(path) {
-        Ok(f) => f,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        // A manifest that is there but cannot be read is not the absence of one.
-        Err(e) => return Err(err(format!("cannot be read: {e}"))),
     };
     let mut reader = csv::ReaderBuilder::new()
         .delimiter(b'\t')
@@ -335,7 +344,7 @@ fn read_manifest(path: &Path) -> Result<Option<ManifestRows>, CorpusError> {
         };
         rows.push((clip.to_string(), split, speaker));
     }
-    Ok(Some(rows))
+    Ok(rows)
 }
 
 fn load_clip(

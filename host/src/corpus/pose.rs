@@ -54,7 +54,11 @@ impl Pose {
 
 /// Reads and checks a head-track CSV; the error says which line and column is wrong.
 pub fn read_pose(path: &Path) -> Result<Pose, String> {
-    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    parse_pose(std::fs::File::open(path).map_err(|e| e.to_string())?)
+}
+
+/// Parses and checks head-track CSV from `file`.
+pub fn parse_pose(file: impl std::io::Read) -> Result<Pose, String> {
     let mut pose = Pose {
         times_s: vec![],
         angles: vec![],
