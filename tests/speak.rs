@@ -727,3 +727,84 @@ fn servos_that_would_refuse_the_goals_are_named_before_anything_moves() {
         "{text}"
     );
 }
+
+/// A random fault schedule: wire faults at random rates, and up to two servo or port events.
+fn chaos_spec(seed: u64) -> String {
+    use rand_chacha::ChaCha8Rng;
+    use rand_chacha::rand_core::{Rng, SeedableRng};
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut unit = || f64::from(rng.next_u32()) / f64::from(u32::MAX);
+    let mut items = vec![
+        format!("seed={seed}"),
+        format!("drop={:.3}", 0.05 * unit()),
+        format!("crc={:.3}", 0.05 * unit()),
+        format!("garbage={:.3}", 0.1 * unit()),
+        format!("late={:.3}:{:.0}", 0.02 * unit(), 80.0 * unit()),
+    ];
+    let events = (unit() * 3.0) as usize;
+    for _ in 0..events {
+        let t = 0.2 + 2.5 * unit();
+        let id = 1 + (unit() * 2.99) as u8;
+        items.push(match (unit() * 4.0) as u8 {
+            0 => format!("vanish={id}@{t:.2}"),
+            1 => format!("overload={id}@{t:.2}"),
+            2 => format!("overheat={id}@{t:.2}"),
+            _ => format!("port-gone@{t:.2}"),
+        });
+    }
+    items.join(",")
+}
+
+#[test]
+fn under_any_schedule_of_faults_the_head_stays_safe_and_the_outcome_is_clear() {
+    let robot = robot();
+    let dt = 1.0 / f64::from(robot.shaper.control_rate_hz);
+    let (mut clean, mut faulted) = (0, 0);
+    for seed in 0..24 {
+        let spec = chaos_spec(seed);
+        let (r, _server) = with_fault(&spec);
+        let s = match &r {
+            Ok(s) => s,
+            Err(e) => &e.summary,
+        };
+        assert_safe(&robot, s);
+        // Never a step over the acceleration limit either (the shaper's, plus rounding).
+        let v: Vec<[f64; 3]> = std::iter::once(s.start_present_deg)
+            .chain(s.setpoints_deg.iter().copied())
+            .collect::<Vec<_>>()
+            .windows(2)
+            .map(|w| std::array::from_fn(|i| (w[1][i] - w[0][i]) / dt))
+            .collect();
+        for (k, pair) in v.windows(2).enumerate() {
+            for (i, j) in robot.shaper.joints.iter().enumerate() {
+                let a = (pair[1][i] - pair[0][i]) / dt;
+                let allowed = f64::from(j.max_acceleration.0) * 1.01 + 10.0;
+                assert!(a.abs() <= allowed, "{spec}: setpoint {k} axis {i}: {a} °/s²");
+            }
+        }
+        match r {
+            Ok(s) => {
+                clean += 1;
+                assert_ends_at_neutral(&robot, &s, &[0, 1, 2]);
+            }
+            Err(e) => {
+                faulted += 1;
+                let msg = e.error.to_string();
+                match e.joint {
+                    Some(i) => {
+                        let id = robot.shaper.joints[i].id;
+                        let axis = nod_core::Axis::ALL[i].name();
+                        assert!(msg.contains(&format!("servo {id} ({axis})")), "{spec}: {msg}");
+                        let healthy: Vec<usize> = (0..3).filter(|&h| h != i).collect();
+                        assert_ends_at_neutral(&robot, &e.summary, &healthy);
+                    }
+                    None => assert!(
+                        msg.contains("serial port went away"),
+                        "{spec}: a fault of no joint is the port: {msg}"
+                    ),
+                }
+            }
+        }
+    }
+    assert!(clean > 0 && faulted > 0, "{clean} clean, {faulted} faulted runs");
+}
