@@ -779,7 +779,10 @@ fn under_any_schedule_of_faults_the_head_stays_safe_and_the_outcome_is_clear() {
             for (i, j) in robot.shaper.joints.iter().enumerate() {
                 let a = (pair[1][i] - pair[0][i]) / dt;
                 let allowed = f64::from(j.max_acceleration.0) * 1.01 + 10.0;
-                assert!(a.abs() <= allowed, "{spec}: setpoint {k} axis {i}: {a} °/s²");
+                assert!(
+                    a.abs() <= allowed,
+                    "{spec}: setpoint {k} axis {i}: {a} °/s²"
+                );
             }
         }
         match r {
@@ -794,7 +797,10 @@ fn under_any_schedule_of_faults_the_head_stays_safe_and_the_outcome_is_clear() {
                     Some(i) => {
                         let id = robot.shaper.joints[i].id;
                         let axis = nod_core::Axis::ALL[i].name();
-                        assert!(msg.contains(&format!("servo {id} ({axis})")), "{spec}: {msg}");
+                        assert!(
+                            msg.contains(&format!("servo {id} ({axis})")),
+                            "{spec}: {msg}"
+                        );
                         let healthy: Vec<usize> = (0..3).filter(|&h| h != i).collect();
                         assert_ends_at_neutral(&robot, &e.summary, &healthy);
                     }
@@ -806,5 +812,8 @@ fn under_any_schedule_of_faults_the_head_stays_safe_and_the_outcome_is_clear() {
             }
         }
     }
-    assert!(clean > 0 && faulted > 0, "{clean} clean, {faulted} faulted runs");
+    assert!(
+        clean > 0 && faulted > 0,
+        "{clean} clean, {faulted} faulted runs"
+    );
 }

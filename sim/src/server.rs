@@ -54,6 +54,10 @@ impl Default for Options {
     }
 }
 
+/// Goal-packet arrival times kept (for sync): 87 minutes at 100 Hz, 8 MiB reserved (pages
+/// are only touched as they fill), enough for an hour-long soak run.
+pub const MAX_ARRIVALS: usize = 1 << 19;
+
 /// Why serving stopped abnormally.
 #[derive(Debug, thiserror::Error)]
 pub enum ServerError {
@@ -134,7 +138,7 @@ impl Server {
         }
         let world = Arc::new(Mutex::new(world));
         let stop = Arc::new(AtomicBool::new(false));
-        let arrivals = Arc::new(Mutex::new(Vec::with_capacity(1 << 16)));
+        let arrivals = Arc::new(Mutex::new(Vec::with_capacity(MAX_ARRIVALS)));
         let (w, s, a) = (Arc::clone(&world), Arc::clone(&stop), Arc::clone(&arrivals));
         let lockstep = matches!(options.clock, Clock::Lockstep { .. });
         let thread = std::thread::Builder::new()
@@ -161,7 +165,7 @@ impl Server {
     }
 
     /// When each packet that wrote a Goal Position was taken off the wire, in order (for
-    /// measuring audio-to-motion sync); the first 65 536 of them.
+    /// measuring audio-to-motion sync); the first [`MAX_ARRIVALS`] of them.
     pub fn goal_arrivals(&self) -> Vec<Instant> {
         self.arrivals
             .lock()

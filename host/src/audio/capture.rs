@@ -37,7 +37,8 @@ pub struct Source {
     pub rate: u32,
     /// Set when the input ends (end of stream; never for a microphone).
     pub ended: Arc<AtomicBool>,
-    /// Samples dropped because the ring was full.
+    /// Samples dropped: a microphone's when the ring was full, a reader's once nothing takes
+    /// them any more.
     pub dropped: Arc<AtomicU64>,
     /// Errors the device or the reader reported (cpal's error callback, failed reads).
     pub errors: Arc<AtomicU64>,
@@ -64,7 +65,8 @@ impl std::fmt::Debug for Source {
 }
 
 /// Raw signed 16-bit little-endian mono PCM at `rate` from `input` (stdin, a pipe, a file),
-/// read on a thread of its own.
+/// read on a thread of its own. When the ring is full the thread waits (the writer is held
+/// back); nothing is dropped while the pipeline takes the samples.
 pub fn from_reader(mut input: impl Read + Send + 'static, rate: u32) -> Source {
     let (mut tx, rx) = rtrb::RingBuffer::new(RING_SECONDS * rate as usize);
     let ended = Arc::new(AtomicBool::new(false));
@@ -105,8 +107,15 @@ pub fn from_reader(mut input: impl Read + Send + 'static, rate: u32) -> Source {
                     break;
                 };
                 let v = f32::from(i16::from_le_bytes([lo, hi])) / 32768.0;
-                if tx.push(v).is_err() {
-                    d.fetch_add(1, Ordering::Relaxed);
+                // A pipe can wait (not a real-time thread): a writer faster than real time,
+                // such as a TTS rendering a whole sentence at once, is held back by the full
+                // ring rather than losing audio. Only a consumer that is gone drops it.
+                while tx.push(v).is_err() {
+                    if tx.is_abandoned() {
+                        d.fetch_add(1, Ordering::Relaxed);
+                        break;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(2));
                 }
             }
         }
@@ -333,5 +342,22 @@ mod tests {
             std::thread::yield_now();
         }
         assert!(!clean.lost.load(Ordering::Acquire));
+    }
+
+    #[test]
+    fn a_reader_faster_than_real_time_is_held_back_not_dropped() {
+        // 3 s of PCM at 1 kHz into a 60 s ring would fit; make the ring small by rate: 1 Hz
+        // holds 60 samples, and 200 are written at once.
+        let pcm: Vec<u8> = (0..200i16).flat_map(|v| v.to_le_bytes()).collect();
+        let mut src = from_reader(std::io::Cursor::new(pcm), 1);
+        let mut got = Vec::new();
+        while got.len() < 200 {
+            match src.samples.pop() {
+                Ok(v) => got.push((v * 32768.0).round() as i16),
+                Err(_) => std::thread::sleep(std::time::Duration::from_millis(1)),
+            }
+        }
+        assert_eq!(got, (0..200).collect::<Vec<i16>>());
+        assert_eq!(src.dropped.load(Ordering::Relaxed), 0);
     }
 }
