@@ -17,3 +17,16 @@ pub fn packets(data: &[u8], out: &mut Vec<u8>) {
         rest = next;
     }
 }
+
+/// The bytes a fuzzer input stands for: its first byte is the mode (even: the rest as raw
+/// bytes; odd: the rest as [`packets`] records) and is returned with them.
+pub fn input_bytes(data: &[u8]) -> Option<(u8, Vec<u8>)> {
+    let (&mode, rest) = data.split_first()?;
+    let mut bytes = Vec::new();
+    if mode & 1 == 0 {
+        bytes.extend_from_slice(rest);
+    } else {
+        packets(rest, &mut bytes);
+    }
+    Some((mode, bytes))
+}

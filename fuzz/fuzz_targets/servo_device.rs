@@ -15,15 +15,9 @@ fuzz_target!(|data: &[u8]| {
         Servo::new(Model::Xm430W350, 2),
         Servo::new(Model::Xl430W250, 3),
     ]);
-    let Some((&mode, data)) = data.split_first() else {
+    let Some((mode, bytes)) = packets::input_bytes(data) else {
         return;
     };
-    let mut bytes = Vec::new();
-    if mode & 1 == 0 {
-        bytes.extend_from_slice(data);
-    } else {
-        packets::packets(data, &mut bytes);
-    }
     let mut out = Vec::new();
     for chunk in bytes.chunks(usize::from(mode >> 1).max(1)) {
         bus.receive(chunk, &mut out);

@@ -37,15 +37,9 @@ fuzz_target!(|data: &[u8]| {
         let bus = dynamixel2::Bus::open(&path, 1_000_000).expect("bus");
         (master, bus)
     });
-    let Some((&mode, data)) = data.split_first() else {
+    let Some((_, bytes)) = packets::input_bytes(data) else {
         return;
     };
-    let mut bytes = Vec::new();
-    if mode & 1 == 0 {
-        bytes.extend_from_slice(data);
-    } else {
-        packets::packets(data, &mut bytes);
-    }
     let _ = master.write_all(&bytes);
     // The bytes are already waiting in the pty: a short deadline only ends the last read.
     let deadline = Instant::now() + Duration::from_micros(200);
