@@ -817,3 +817,20 @@ fn under_any_schedule_of_faults_the_head_stays_safe_and_the_outcome_is_clear() {
         "{clean} clean, {faulted} faulted runs"
     );
 }
+
+#[test]
+fn nod_speak_under_random_faults_finishes_or_names_what_failed() {
+    for seed in [100, 101, 102, 103, 104, 105] {
+        let spec = chaos_spec(seed);
+        let out = support::nod(&["speak", "--sim", "--lockstep", "--fault", &spec]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        match out.status.code() {
+            Some(0) => assert!(err.contains("simulated head:"), "{spec}: {err}"),
+            Some(1) => assert!(
+                err.contains("nod: error: servo ") || err.contains("serial port went away"),
+                "{spec}: {err}"
+            ),
+            other => panic!("{spec}: exit {other:?}: {err}"),
+        }
+    }
+}

@@ -143,9 +143,19 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     if !use_sim && !args.fault.is_empty() {
         bail!("--fault injects faults into the simulated head: add --sim");
     }
-    let input = args.input.clone().unwrap_or_else(|| {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/speech/arctic_a0007.wav")
-    });
+    let input = match &args.input {
+        Some(p) => p.clone(),
+        None => {
+            let sample =
+                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/speech/arctic_a0007.wav");
+            if !sample.exists() {
+                bail!(
+                    "no speech given: name a WAV file (the bundled sample is only in a source checkout)"
+                );
+            }
+            sample
+        }
+    };
     let trajectory = nod::pipeline::trajectory(&input, args.model.as_deref())?;
     if !(-1000.0..=1000.0).contains(&args.lead_ms) {
         bail!("--lead-ms must be within ±1000 ms, not {}", args.lead_ms);
