@@ -659,6 +659,12 @@ fn while_the_clock_stands_still_the_loop_holds_and_the_watchdog_stays_quiet() {
         s.held_periods
     );
     assert_eq!(watchdogs_fired(&server, &robot), vec![false; 3]);
+    // Holding kept the bus busy: no silence near the 100 ms watchdog.
+    assert!(
+        s.max_silence_s < 0.05,
+        "longest silence {} s",
+        s.max_silence_s
+    );
     // Every goal packet sent was taken (a servo the watchdog stopped refuses them).
     assert_eq!(server.goal_arrivals().len() as u64, s.setpoints);
     assert_safe(&robot, &s);
@@ -679,6 +685,12 @@ fn a_host_silent_for_longer_than_the_watchdog_is_told_and_the_head_stays_safe() 
         e.error
     );
     assert!(watchdogs_fired(&server, &robot).iter().all(|&f| f));
+    // The summary shows the silence that did it.
+    assert!(
+        (0.29..0.6).contains(&e.summary.max_silence_s),
+        "longest silence {} s",
+        e.summary.max_silence_s
+    );
     // Found within a few health turns of the silence (health reads every 10 cycles).
     assert!(
         e.summary.duration_s < 1.0 + 0.3 + 0.4,
@@ -832,5 +844,48 @@ fn nod_speak_under_random_faults_finishes_or_names_what_failed() {
             ),
             other => panic!("{spec}: exit {other:?}: {err}"),
         }
+    }
+}
+
+#[test]
+fn a_stall_of_the_simulator_itself_is_not_blamed_on_the_host() {
+    let robot = robot();
+    let server = Server::start(
+        World::new(robot.shaper.joints).expect("head"),
+        Options::default(), // real time
+    )
+    .expect("simulator");
+    let mut servos = open(&robot, &server);
+    servos.check_ready().expect("ready");
+    let ids = robot.shaper.joints.map(|j| j.id);
+    let (present, _) = servos.present().expect("present");
+    for &id in &ids {
+        servos
+            .write(id, addr::BUS_WATCHDOG, &[5]) // 100 ms
+            .expect("arm the watchdog");
+    }
+    servos.write_goals(present, [true; 3]).expect("goals");
+    servos.set_torque(&ids, true).expect("torque on");
+    std::thread::scope(|scope| {
+        // The host keeps writing goals every 10 ms (Sync Write: no reply to wait for) …
+        let host = scope.spawn(|| {
+            for _ in 0..60 {
+                servos.write_goals(present, [true; 3]).expect("goals");
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+        });
+        // … while the simulator's thread cannot run for 250 ms (its world is held).
+        std::thread::sleep(std::time::Duration::from_millis(150));
+        let world = server.world();
+        std::thread::sleep(std::time::Duration::from_millis(250));
+        drop(world);
+        host.join().expect("host");
+    });
+    for &id in &ids {
+        let wd = servos.read_value(id, addr::BUS_WATCHDOG, 1).expect("read");
+        assert_eq!(
+            wd, 5,
+            "servo {id}: the host was never silent, the watchdog must hold"
+        );
     }
 }

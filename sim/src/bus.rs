@@ -46,6 +46,14 @@ impl Bus {
         Some(self.servos.remove(i))
     }
 
+    /// Keeps the next `dt` seconds off every servo's Bus Watchdog (time the simulator itself
+    /// was not running, while the host's bytes waited for it).
+    pub fn pause_watchdogs(&mut self, dt: f64) {
+        for s in &mut self.servos {
+            s.pause_watchdog(dt);
+        }
+    }
+
     /// Advances every servo's motion by `dt` seconds.
     pub fn tick(&mut self, dt: f64) {
         for s in &mut self.servos {

@@ -58,6 +58,9 @@ impl Default for Options {
 /// are only touched as they fill), enough for an hour-long soak run.
 pub const MAX_ARRIVALS: usize = 1 << 19;
 
+/// A real-time serving thread this late (it polls every millisecond) was itself not running.
+pub const SIM_STALL_S: f64 = 0.020;
+
 /// Why serving stopped abnormally.
 #[derive(Debug, thiserror::Error)]
 pub enum ServerError {
@@ -235,7 +238,7 @@ fn serve(
     let mut bus_free = start;
     master.set_read_timeout(timeout)?;
     while !stop.load(Ordering::Relaxed) {
-        let n = match master.read(&mut buf) {
+        let mut n = match master.read(&mut buf) {
             Ok(n) => n,
             Err(e) if e.kind() == std::io::ErrorKind::TimedOut => 0,
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => 0,
@@ -245,8 +248,23 @@ fn serve(
         out.clear();
         let (ends, link) = {
             let mut w = lock(world);
+            // The serving thread polls every millisecond; a lag past SIM_STALL_S means it was
+            // not running (a loaded machine). Bytes that waited in the pty meanwhile came
+            // while nobody listened, and a real servo is always listening: for the Bus
+            // Watchdog the stall did not happen (its time stands still). A host that really
+            // goes silent is still seen, by the polls that come back empty.
             if options.clock == Clock::RealTime {
                 let lag = t0 + start.elapsed().as_secs_f64() - w.time_s();
+                if lag > SIM_STALL_S {
+                    // What waited while this thread was not running (it may have stalled
+                    // right after a poll that found nothing).
+                    if let Ok(more) = master.read(&mut buf[n..]) {
+                        n += more;
+                    }
+                    if n > 0 {
+                        w.bus_mut().pause_watchdogs(lag);
+                    }
+                }
                 w.advance(lag);
             }
             w.bus_mut().reply_ends.clear();

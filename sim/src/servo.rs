@@ -221,6 +221,11 @@ impl Servo {
         }
     }
 
+    /// Keeps the next `dt` seconds of steps off the Bus Watchdog's count of silence.
+    pub fn pause_watchdog(&mut self, dt: f64) {
+        self.since_packet_s -= dt.max(0.0);
+    }
+
     /// True once Bus Watchdog has stopped the servo.
     pub fn watchdog_tripped(&self) -> bool {
         self.get(addr::BUS_WATCHDOG) == WATCHDOG_TRIPPED

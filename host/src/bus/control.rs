@@ -200,9 +200,19 @@ pub struct Summary {
     /// sound stalled or had not started), reading present positions to keep the servos'
     /// watchdog fed.
     pub held_periods: u64,
+    /// The longest silence between two packets to the servos, seconds.
+    pub max_silence_s: f64,
 }
 
 impl Summary {
+    /// Takes the bus's counters.
+    fn note_bus(&mut self, servos: &Servos) {
+        let stats = servos.stats();
+        self.retries = stats.retries;
+        self.setpoints = stats.setpoints;
+        self.max_silence_s = stats.max_silence_us as f64 * 1e-6;
+    }
+
     /// Records one setpoint: its angles, the peaks, the time at a limit.
     fn add_setpoint(&mut self, o: &nod_core::shaper::Output, dt: f64) {
         record(&mut self.setpoints_deg, o.setpoint.map(|d| f64::from(d.0)));
@@ -366,8 +376,7 @@ pub fn run_with(
 
 /// The run's error with what it did until then.
 fn fail(error: BusError, mut summary: Summary, joint: Option<usize>, servos: &Servos) -> RunError {
-    summary.retries = servos.stats().retries;
-    summary.setpoints = servos.stats().setpoints;
+    summary.note_bus(servos);
     RunError {
         error,
         summary: Box::new(summary),
@@ -499,8 +508,7 @@ fn finish(
     match end.fault {
         Some((error, joint)) => Err(fail(error, summary, joint, servos)),
         None => {
-            summary.retries = servos.stats().retries;
-            summary.setpoints = servos.stats().setpoints;
+            summary.note_bus(servos);
             Ok(summary)
         }
     }

@@ -121,6 +121,9 @@ pub struct BusStats {
     pub stale: u64,
     /// Goal-position Sync Writes sent.
     pub setpoints: u64,
+    /// The longest silence between two packets nod sent, µs: what a servo's Bus Watchdog
+    /// sees of the host (a loaded machine shows here first).
+    pub max_silence_us: u64,
 }
 
 /// A failed write: the port's fault, except a packet too large for the buffer.

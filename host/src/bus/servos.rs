@@ -225,6 +225,7 @@ impl Servos {
         if n == 0 {
             return Ok(());
         }
+        self.link.note_sent();
         self.link
             .bus
             .sync_write(addr::GOAL_POSITION, 4, &data[..n])

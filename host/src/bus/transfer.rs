@@ -34,6 +34,7 @@ pub(super) struct Link {
     pub(super) bus: dynamixel2::Bus<Vec<u8>, Vec<u8>>,
     axes: [(u8, &'static str); 3],
     pub(super) stats: BusStats,
+    last_sent: Option<Instant>,
 }
 
 impl Link {
@@ -45,7 +46,18 @@ impl Link {
             bus,
             axes,
             stats: BusStats::default(),
+            last_sent: None,
         }
+    }
+
+    /// Notes that a packet is going out now (for [`BusStats::max_silence_us`]).
+    pub(super) fn note_sent(&mut self) {
+        let now = Instant::now();
+        if let Some(prev) = self.last_sent {
+            let us = now.duration_since(prev).as_micros() as u64;
+            self.stats.max_silence_us = self.stats.max_silence_us.max(us);
+        }
+        self.last_sent = Some(now);
     }
 
     fn ids(&self) -> [u8; 3] {
@@ -62,6 +74,7 @@ impl Link {
     /// Sends one instruction packet.
     fn send(&mut self, id: u8, instruction: u8, params: &[u8]) -> Result<(), BusError> {
         let axis = self.axis_of(id);
+        self.note_sent();
         self.bus
             .write_instruction(id, instruction, params.len(), |b| b.copy_from_slice(params))
             .map_err(|e| write_error(e, id, axis))

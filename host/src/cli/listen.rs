@@ -120,10 +120,11 @@ pub fn run(args: &Args) -> Result<()> {
         ),
         Ok(s) => {
             eprintln!(
-                "nod listen: {:.2} s, {} setpoints, {} bus errors retried{}",
+                "nod listen: {:.2} s, {} setpoints, {} bus errors retried, longest bus silence {:.1} ms{}",
                 s.duration_s,
                 s.setpoints,
                 s.retries,
+                s.max_silence_s * 1e3,
                 if s.interrupted { " (stopped)" } else { "" }
             );
             Ok(())

@@ -96,10 +96,11 @@ fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
         .collect::<Vec<_>>()
         .join(", ");
     eprintln!(
-        "nod speak: {target}: {:.2} s, {} setpoints, {} bus errors retried, {}{}",
+        "nod speak: {target}: {:.2} s, {} setpoints, {} bus errors retried, longest bus silence {:.1} ms, {}{}",
         s.duration_s,
         s.setpoints,
         s.retries,
+        s.max_silence_s * 1e3,
         match period_s {
             Some(p) => format!(
                 "setpoint period jitter p99 {:.2} ms",
