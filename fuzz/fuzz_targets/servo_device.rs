@@ -1,5 +1,5 @@
 //! Any bytes sent to the simulated servos (the device side of the protocol): no panic, and
-//! every reply they send is a well-formed status packet. The first byte chooses raw bytes or
+//! every reply they send is a well-formed status packet from the servo that sent it. The first byte chooses raw bytes or
 //! packets built with a valid CRC from the rest (so instructions reach the servos' logic).
 #![no_main]
 mod packets;
@@ -23,13 +23,25 @@ fuzz_target!(|data: &[u8]| {
         bus.receive(chunk, &mut out);
         bus.tick(0.001);
     }
-    let mut parser = Parser::new();
-    let mut frames = 0;
-    for &b in &out {
-        if let Ok(Some(f)) = parser.feed(b) {
-            assert_eq!(f.instruction, instruction::STATUS);
-            frames += 1;
+    // Each reply on its own is one well-formed status packet from the servo that sent it. A
+    // Fast Sync Read reply (from the broadcast ID) is left out: as on real servos it is not
+    // byte-stuffed, so a general parser need not read it.
+    let mut start = 0;
+    for &(id, end) in &bus.reply_ends {
+        let reply = &out[start..end];
+        start = end;
+        if id == nod_core::protocol::BROADCAST_ID {
+            continue;
         }
+        let mut parser = Parser::new();
+        let frames: Vec<_> = reply
+            .iter()
+            .filter_map(|&b| parser.feed(b).ok().flatten())
+            .collect();
+        assert_eq!(frames.len(), 1, "reply {reply:02X?}");
+        assert_eq!(
+            (frames[0].id, frames[0].instruction),
+            (id, instruction::STATUS)
+        );
     }
-    assert_eq!(frames, bus.reply_ends.len(), "every reply parses back");
 });
