@@ -388,6 +388,7 @@ fn fail(error: BusError, mut summary: Summary, joint: Option<usize>, servos: &Se
 /// on. No jump. Returns the present positions.
 fn start(servos: &mut Servos, plan: &Plan<'_>) -> Result<[Ticks; 3], BusError> {
     let ids = servos.joints().map(|j| j.id);
+    servos.restart_silence_count();
     let (present, _) = servos.present()?;
     let watchdog = (plan.watchdog_ms / 20).min(127) as u8;
     for &id in &ids {

@@ -72,6 +72,13 @@ impl Servos {
         })
     }
 
+    /// Counts the longest silence from now on (a run's start: the time before it, with the
+    /// watchdog not yet armed, does not count).
+    pub fn restart_silence_count(&mut self) {
+        self.link.stats.max_silence_us = 0;
+        self.link.restart_silence();
+    }
+
     /// The bus's counters so far.
     pub fn stats(&self) -> BusStats {
         self.link.stats

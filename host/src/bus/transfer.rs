@@ -50,6 +50,11 @@ impl Link {
         }
     }
 
+    /// Forgets when the last packet went out.
+    pub(super) fn restart_silence(&mut self) {
+        self.last_sent = None;
+    }
+
     /// Notes that a packet is going out now (for [`BusStats::max_silence_us`]).
     pub(super) fn note_sent(&mut self) {
         let now = Instant::now();
