@@ -1,6 +1,8 @@
 //! Helpers shared by nod's integration tests.
 #![allow(dead_code)]
 
+pub mod head;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -1,0 +1,144 @@
+//! The simulated head for the control-loop tests: a lockstep head with faults, the client on
+//! its pty, the wild trajectory that overshoots every limit, and the checks every run must pass.
+
+use nod::bus::control::{Plan, RunError, StepClock, Summary, WallClock, run};
+use nod::bus::servos::Servos;
+use nod::motion::Trajectory;
+use nod::robot::{Robot, Torque};
+use nod_sim::faults::Faults;
+use nod_sim::server::{Clock, Options, Server};
+use nod_sim::world::World;
+use std::sync::atomic::AtomicBool;
+
+pub fn robot() -> Robot {
+    let path = std::env::var_os("NOD_ROBOT").map(std::path::PathBuf::from);
+    Robot::load(path.as_deref()).expect("robot.toml")
+}
+
+/// 3 s of speech-driven targets that overshoot every limit (±80° yaw, ±40° pitch, ±30° roll).
+pub fn wild_trajectory() -> Trajectory {
+    let n = 300;
+    let time_s: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
+    let angles = time_s
+        .iter()
+        .map(|t| {
+            let w = std::f64::consts::TAU * 0.7 * t;
+            [
+                40.0 * w.sin(),
+                80.0 * (0.8 * w).sin(),
+                30.0 * (1.3 * w).cos(),
+            ]
+            .map(|a| a as f32)
+        })
+        .collect();
+    Trajectory {
+        time_s,
+        angles,
+        speech: vec![true; n],
+    }
+}
+
+pub fn plan<'a>(robot: &Robot, trajectory: &'a Trajectory, on_fault: Torque) -> Plan<'a> {
+    Plan {
+        trajectory,
+        shaper: robot.shaper,
+        at_end: robot.bus.at_end,
+        on_fault,
+        health_every: 10,
+        lead_s: 0.0,
+        watchdog_ms: robot.bus.watchdog_ms,
+    }
+}
+
+/// The simulated head, optionally posed and with faults, in lockstep.
+pub fn sim(robot: &Robot, pose_deg: [f64; 3], faults: &str) -> Server {
+    let mut world = World::new(robot.shaper.joints).expect("head");
+    world.place_deg(pose_deg);
+    let mut f = Faults::none();
+    f.add_spec(faults).expect("fault spec");
+    let options = Options {
+        clock: Clock::Lockstep {
+            period_s: 1.0 / f64::from(robot.shaper.control_rate_hz),
+        },
+        faults: f,
+        ..Options::default()
+    };
+    Server::start(world, options).expect("simulator")
+}
+
+/// The dynamixel2 client on the simulator's pty.
+pub fn open(robot: &Robot, server: &Server) -> Servos {
+    let port = server.path().display().to_string();
+    Servos::open(&port, robot.bus.baud_rate, robot.shaper.joints).expect("open")
+}
+
+/// Checks that hold for every run, faulty or not: inside the limits, within the velocity limit
+/// from one setpoint to the next, starting at the present pose.
+pub fn assert_safe(robot: &Robot, s: &Summary) {
+    let dt = 1.0 / f64::from(robot.shaper.control_rate_hz);
+    let joints = robot.shaper.joints;
+    let mut prev = s.start_present_deg;
+    for (k, sp) in s.setpoints_deg.iter().enumerate() {
+        for i in 0..3 {
+            let j = joints[i];
+            assert!(
+                sp[i] >= f64::from(j.min.0) - 1e-3 && sp[i] <= f64::from(j.max.0) + 1e-3,
+                "setpoint {k} axis {i}: {} outside {:?}..{:?}",
+                sp[i],
+                j.min,
+                j.max
+            );
+            let step = (sp[i] - prev[i]).abs();
+            let allowed = f64::from(j.max_velocity.0) * dt + 0.1;
+            assert!(
+                step <= allowed,
+                "jump at setpoint {k} axis {i}: {step}° > {allowed}°"
+            );
+        }
+        prev = *sp;
+    }
+}
+
+pub fn assert_ends_at_neutral(robot: &Robot, s: &Summary, axes: &[usize]) {
+    let last = s.setpoints_deg.last().expect("setpoints");
+    for &i in axes {
+        let n = f64::from(robot.shaper.neutral[i].0);
+        assert!(
+            (last[i] - n).abs() < 0.1,
+            "axis {i} ends at {} not neutral {n}",
+            last[i]
+        );
+    }
+}
+
+/// Runs the wild trajectory on `port`, in lockstep (simulated) or on the wall clock (real).
+pub fn drive(
+    robot: &Robot,
+    port: &str,
+    lockstep: bool,
+    on_fault: Torque,
+) -> Result<Summary, RunError> {
+    let traj = wild_trajectory();
+    let mut servos = Servos::open(port, robot.bus.baud_rate, robot.shaper.joints).expect("open");
+    servos.check_models().expect("the configured models answer");
+    let stop = AtomicBool::new(false);
+    let p = plan(robot, &traj, on_fault);
+    if lockstep {
+        run(&mut servos, &p, &mut StepClock::default(), &stop)
+    } else {
+        run(&mut servos, &p, &mut WallClock::start(), &stop)
+    }
+}
+
+/// One fault scenario: the run's result, the summary, and the simulator at the end.
+pub fn with_fault(spec: &str) -> (Result<Summary, RunError>, Server) {
+    let robot = robot();
+    let server = sim(&robot, [0.0; 3], spec);
+    let r = drive(
+        &robot,
+        &server.path().display().to_string(),
+        true,
+        Torque::Hold,
+    );
+    (r, server)
+}
