@@ -320,7 +320,16 @@ fn train_predict_and_eval_end_to_end() {
             "mse",
             "rmse_deg",
             "cca",
-            "cca_shift_control",
+            "cca_control",
+            "sync_gain",
+            "sync_gain_se",
+            "beat_consistency",
+            "beat_gain",
+            "hellinger_speed",
+            "hellinger_accel",
+            "jerk_deg_s3",
+            "frechet",
+            "diversity_deg",
             "r_pitch",
             "r_yaw",
             "r_roll",
@@ -331,7 +340,9 @@ fn train_predict_and_eval_end_to_end() {
         }
     }
     assert!(v["methods"][0]["cca"].as_f64().expect("bp cca") > 0.0);
-    assert!(d.join("plots/reversed.png").exists() && d.join("plots/table.png").exists());
+    for chart in ["reversed", "table", "gains", "distribution"] {
+        assert!(d.join(format!("plots/{chart}.png")).exists(), "{chart}.png");
+    }
 
     let folds = run_ok(&["eval", "--corpus", s(d), "--folds", "3", "--epochs", "20"]);
     assert!(folds.contains("leave-one-clip-out (3 folds)"), "{folds}");

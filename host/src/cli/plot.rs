@@ -1,5 +1,6 @@
 //! `nod eval --plot DIR`: per test clip, predicted against real pitch/yaw/roll (like the paper's
-//! Fig. 4), and a chart of the table (CCA beside its shift control, per method).
+//! Fig. 4), and charts of the table per method: CCA beside its control, the speech-locked
+//! gains, and the distances of how it moves to how the real head moves.
 
 use anyhow::{Context, Result};
 use nod::eval::Report;
@@ -73,14 +74,44 @@ pub fn draw(r: &Report, dir: &Path) -> Result<()> {
     };
     bars(
         &dir.join("table.png"),
-        &format!("{} — CCA and its shift control", r.protocol),
+        &format!("{} — CCA and its control", r.protocol),
         &names,
         &[
             ("CCA", get(&|s| s.cca), COLORS[0]),
+            ("CCA, played backwards", get(&|s| s.cca_control), COLORS[1]),
+        ],
+    )?;
+    bars(
+        &dir.join("gains.png"),
+        &format!("{} — speech-locked gains over the controls", r.protocol),
+        &names,
+        &[
+            ("sync gain (CCA)", get(&|s| s.sync_gain), COLORS[0]),
+            ("beat gain", get(&|s| s.beat_gain), COLORS[1]),
+            ("pitch r", get(&|s| s.r[0]), COLORS[2]),
+        ],
+    )?;
+    bars(
+        &dir.join("distribution.png"),
+        &format!(
+            "{} — how it moves: distances to the real motion",
+            r.protocol
+        ),
+        &names,
+        &[
+            ("Hellinger, speed", get(&|s| s.hellinger_speed), COLORS[0]),
             (
-                "CCA, shifted ≥ 2 s",
-                get(&|s| s.cca_shift_control),
+                "Hellinger, acceleration",
+                get(&|s| s.hellinger_accel),
                 COLORS[1],
+            ),
+            (
+                "Fréchet / 100",
+                r.methods
+                    .iter()
+                    .map(|m| m.frechet.map_or(f64::NAN, |v| v / 100.0))
+                    .collect(),
+                COLORS[3],
             ),
         ],
     )?;

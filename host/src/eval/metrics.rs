@@ -3,29 +3,70 @@
 //! The paper's: MSE on standardised angles (each axis divided by the training set's standard
 //! deviation, the units the network works in), RMSE in degrees, CCA (first canonical
 //! correlation of the 3-D trajectories at 100 Hz), Pearson r per angle — on the frames where the
-//! tracker saw the face. And what keeps them honest:
-//! - `cca_shift_control`: the mean CCA of the same prediction circularly shifted against the
-//!   truth by 5 seeded offsets of at least 2 s. What a method keeps above it (`sync_gain`) is
-//!   locked to the speech; the rest is what any curve with its smoothness would get;
+//! tracker saw the face. And what keeps them honest, each with its source:
+//! - `cca_control`: the CCA of the same prediction played backwards against the truth. It has
+//!   the prediction's spectrum and continuity but no alignment with the speech, so a smooth
+//!   curve unrelated to the speech scores `sync_gain` = CCA − control ≈ 0 (tested below). The
+//!   circular shift used before put a jump at the wrap point, which by itself lowers the CCA of
+//!   smooth curves (+0.064 on 5 s clips for 1 s-smoothed random curves);
+//! - `beat_consistency` (EMAGE/BEAT's beat-consistency score): the mean over the audio's onsets
+//!   ([`super::onsets`], librosa's algorithm) of exp(−d²/2σ²), d the distance to the nearest
+//!   motion beat ([`super::kinematics::motion_beats_s`]), σ = [`BEAT_SIGMA_S`]; its control is
+//!   the same with the motion played backwards, and `beat_gain` the difference;
+//! - `hellinger_speed`, `hellinger_accel` (GENEA's numerical evaluation): the Hellinger distance
+//!   of the 25 Hz speed and acceleration histograms against the clip's real motion; `jerk` the
+//!   mean jerk, °/s³ ([`super::kinematics`]);
 //! - `stillness_ratio`: mean angular speed in non-speech frames over that in speech frames
 //!   (1 = no difference; real heads are stiller in pauses);
-//! - `onset_alignment`: the share of speech onsets followed by a motion onset within −100..+300 ms,
-//!   over the same share with the motion shifted at random (25 shifts): 1.0 = chance;
-//! - `amplitude_ratio` and `velocity_ratio`: the prediction's standard deviation and mean angular
-//!   speed over the real motion's (1 = as lively as the speaker).
+//! - `onset_alignment` (Reachy Mini's experiments): the share of speech onsets followed by a
+//!   motion onset within −100..+300 ms, over the same share with the motion shifted at random
+//!   (25 shifts): 1.0 = chance;
+//! - `amplitude_ratio` and `velocity_ratio`: the prediction's standard deviation (median over
+//!   axes) and mean 25 Hz angular speed over the real motion's (1 = as lively as the speaker).
 //!
 //! Speech frames: log energy within 35 dB of the clip's 95th percentile, with 50 ms of hangover
 //! either side.
 
 use super::cca::first_canonical_correlation;
+use super::kinematics::{self, Kinematics};
 use crate::corpus::Angles;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 
 /// Frames per second of every trajectory here.
 const RATE_HZ: f64 = 100.0;
-/// Shortest shift of the controls.
+/// Shortest shift of the onset-alignment control.
 const MIN_SHIFT_FRAMES: usize = 200;
+/// σ of the beat-consistency kernel, seconds. EMAGE uses 0.3 s on 30 fps body motion; a head's
+/// beats come at the syllable-to-phrase scale and 0.3 s would count nearly every onset as near
+/// some beat, so nod uses a third of it.
+pub const BEAT_SIGMA_S: f64 = 0.1;
+
+/// Number of per-clip scores.
+pub const N_SCORES: usize = 19;
+
+/// Names of the scores, as in the JSON.
+pub const SCORE_NAMES: [&str; N_SCORES] = [
+    "mse",
+    "rmse_deg",
+    "cca",
+    "cca_control",
+    "sync_gain",
+    "r_pitch",
+    "r_yaw",
+    "r_roll",
+    "beat_consistency",
+    "beat_control",
+    "beat_gain",
+    "hellinger_speed",
+    "hellinger_accel",
+    "jerk_deg_s3",
+    "stillness_ratio",
+    "onset_alignment",
+    "amplitude_ratio",
+    "velocity_ratio",
+    "speed_deg_s",
+];
 
 /// One clip's scores (`None` where a measure is undefined, e.g. CCA of a constant).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -36,10 +77,24 @@ pub struct Scores {
     pub rmse_deg: Option<f64>,
     /// First canonical correlation.
     pub cca: Option<f64>,
-    /// CCA under random circular shifts.
-    pub cca_shift_control: Option<f64>,
+    /// CCA of the prediction played backwards.
+    pub cca_control: Option<f64>,
+    /// CCA minus its control: the speech-locked part.
+    pub sync_gain: Option<f64>,
     /// Pearson r per axis (pitch, yaw, roll).
     pub r: [Option<f64>; 3],
+    /// Beat consistency of the audio onsets with the motion beats.
+    pub beat_consistency: Option<f64>,
+    /// The same with the motion played backwards.
+    pub beat_control: Option<f64>,
+    /// Beat consistency minus its control.
+    pub beat_gain: Option<f64>,
+    /// Hellinger distance of the speed histograms (prediction vs real).
+    pub hellinger_speed: Option<f64>,
+    /// Hellinger distance of the acceleration histograms.
+    pub hellinger_accel: Option<f64>,
+    /// Mean jerk, °/s³.
+    pub jerk_deg_s3: Option<f64>,
     /// Motion in non-speech over motion in speech.
     pub stillness_ratio: Option<f64>,
     /// Onset alignment against chance (1.0 = chance).
@@ -48,6 +103,113 @@ pub struct Scores {
     pub amplitude_ratio: Option<f64>,
     /// Mean angular speed over the real one's.
     pub velocity_ratio: Option<f64>,
+    /// Mean angular speed, °/s (25 Hz).
+    pub speed_deg_s: Option<f64>,
+}
+
+impl Scores {
+    /// The scores in [`SCORE_NAMES`] order.
+    pub fn values(&self) -> [Option<f64>; N_SCORES] {
+        [
+            self.mse,
+            self.rmse_deg,
+            self.cca,
+            self.cca_control,
+            self.sync_gain,
+            self.r[0],
+            self.r[1],
+            self.r[2],
+            self.beat_consistency,
+            self.beat_control,
+            self.beat_gain,
+            self.hellinger_speed,
+            self.hellinger_accel,
+            self.jerk_deg_s3,
+            self.stillness_ratio,
+            self.onset_alignment,
+            self.amplitude_ratio,
+            self.velocity_ratio,
+            self.speed_deg_s,
+        ]
+    }
+
+    /// Scores from values in [`SCORE_NAMES`] order.
+    pub fn from_values(v: [Option<f64>; N_SCORES]) -> Self {
+        Self {
+            mse: v[0],
+            rmse_deg: v[1],
+            cca: v[2],
+            cca_control: v[3],
+            sync_gain: v[4],
+            r: [v[5], v[6], v[7]],
+            beat_consistency: v[8],
+            beat_control: v[9],
+            beat_gain: v[10],
+            hellinger_speed: v[11],
+            hellinger_accel: v[12],
+            jerk_deg_s3: v[13],
+            stillness_ratio: v[14],
+            onset_alignment: v[15],
+            amplitude_ratio: v[16],
+            velocity_ratio: v[17],
+            speed_deg_s: v[18],
+        }
+    }
+
+    /// The score named `name` (one of [`SCORE_NAMES`]).
+    pub fn get(&self, name: &str) -> Option<f64> {
+        let i = SCORE_NAMES.iter().position(|n| *n == name)?;
+        self.values()[i]
+    }
+}
+
+/// What a clip's predictions are scored against, computed once per clip.
+#[derive(Debug, Clone)]
+pub struct Reference<'a> {
+    /// The recorded angles, degrees.
+    pub truth: &'a [Angles],
+    /// Whether the tracker saw the face.
+    pub valid: &'a [bool],
+    /// Speech frames.
+    pub speech: Vec<bool>,
+    /// The audio's onsets, seconds.
+    pub onsets_s: Vec<f64>,
+    /// The training set's deviation per axis (standardises the MSE).
+    pub train_std: [f32; 3],
+    /// The real motion's derivatives.
+    truth_kinematics: Kinematics,
+}
+
+impl<'a> Reference<'a> {
+    /// The reference of one clip, from its audio and frame log energy.
+    pub fn new(
+        truth: &'a [Angles],
+        valid: &'a [bool],
+        log_energy: &[f32],
+        audio: &[f32],
+        train_std: [f32; 3],
+    ) -> Self {
+        let onsets_s = super::onsets::onset_times_s(audio);
+        Self::from_parts(truth, valid, speech_frames(log_energy), onsets_s, train_std)
+    }
+
+    /// The reference with the speech frames and audio onsets given.
+    pub fn from_parts(
+        truth: &'a [Angles],
+        valid: &'a [bool],
+        speech: Vec<bool>,
+        onsets_s: Vec<f64>,
+        train_std: [f32; 3],
+    ) -> Self {
+        Self {
+            truth,
+            valid,
+            speech,
+            onsets_s,
+            train_std,
+            truth_kinematics: kinematics::kinematics(truth, valid),
+        }
+    }
 }
 
 /// Speech frames of a clip from its per-frame log energy.
@@ -108,11 +270,12 @@ fn shifts(n: usize, count: usize, seed: u64) -> Vec<usize> {
         .collect()
 }
 
-fn cca_on_valid(pred: &[Angles], truth: &[Angles], valid: &[bool], shift: usize) -> Option<f64> {
-    let n = pred.len();
+/// CCA of `pred` (read from `at(i)`) against `truth` on the valid frames.
+fn cca_on_valid(pred: impl Fn(usize) -> Angles, truth: &[Angles], valid: &[bool]) -> Option<f64> {
+    let n = truth.len().min(valid.len());
     let (mut a, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for i in (0..n).filter(|&i| valid[i]) {
-        let p = pred[(i + shift) % n];
+        let p = pred(i);
         a.push([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
         let t = truth[i];
         b.push([f64::from(t[0]), f64::from(t[1]), f64::from(t[2])]);
@@ -159,15 +322,67 @@ fn onset_hits(speech_onsets: &[usize], motion: &[bool], shift: usize) -> f64 {
     hits as f64 / speech_onsets.len().max(1) as f64
 }
 
-/// Scores `pred` against `truth` (degrees). `train_std` standardises the MSE.
-pub fn score(
-    pred: &[Angles],
-    truth: &[Angles],
-    valid: &[bool],
-    speech: &[bool],
-    train_std: [f32; 3],
-    seed: u64,
-) -> Scores {
+/// EMAGE's beat consistency: mean over `onsets` of exp(−d²/2σ²), d the distance to the
+/// nearest of `beats` (0 when there are no beats; `None` without onsets).
+pub fn beat_consistency(onsets_s: &[f64], beats_s: &[f64], sigma_s: f64) -> Option<f64> {
+    if onsets_s.is_empty() {
+        return None;
+    }
+    let score = |o: f64| -> f64 {
+        beats_s
+            .iter()
+            .map(|b| (-(o - b).powi(2) / (2.0 * sigma_s * sigma_s)).exp())
+            .fold(0.0, f64::max)
+    };
+    Some(onsets_s.iter().map(|&o| score(o)).sum::<f64>() / onsets_s.len() as f64)
+}
+
+fn onset_alignment(pred: &[Angles], speech: &[bool], seed: u64) -> Option<f64> {
+    let n = pred.len().min(speech.len());
+    let speech_onsets: Vec<usize> = (20..n)
+        .filter(|&i| speech[i] && speech[i - 20..i].iter().all(|s| !s))
+        .collect();
+    if speech_onsets.is_empty() {
+        return None;
+    }
+    let mut motion = vec![false; n];
+    for o in motion_onsets(&pred[..n]) {
+        motion[o] = true;
+    }
+    let hit = onset_hits(&speech_onsets, &motion, 0);
+    let chance: Vec<f64> = shifts(n, 25, seed ^ 0x0a5e7)
+        .into_iter()
+        .map(|s| onset_hits(&speech_onsets, &motion, s))
+        .collect();
+    let chance = chance.iter().sum::<f64>() / chance.len().max(1) as f64;
+    (chance > 0.0).then(|| hit / chance)
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(v[n / 2]),
+        _ => Some(0.5 * (v[n / 2 - 1] + v[n / 2])),
+    }
+}
+
+fn gain(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    Some(a? - b?)
+}
+
+/// Scores `pred` (degrees, 100 Hz) against a clip's reference; `seed` drives the
+/// onset-alignment control.
+pub fn score(pred: &[Angles], reference: &Reference<'_>, seed: u64) -> Scores {
+    let Reference {
+        truth,
+        valid,
+        speech,
+        onsets_s,
+        train_std,
+        truth_kinematics,
+    } = reference;
     let n = pred
         .len()
         .min(truth.len())
@@ -189,78 +404,82 @@ pub fn score(
         }
     }
     let m = (3 * idx.len()) as f64;
-    let controls: Vec<f64> = shifts(n, 5, seed)
-        .into_iter()
-        .filter_map(|s| cca_on_valid(pred, truth, valid, s))
-        .collect();
-    let (sp, st) = (speed(pred), speed(truth));
+    let cca = cca_on_valid(|i| pred[i], truth, valid);
+    let cca_control = cca_on_valid(|i| pred[n - 1 - i], truth, valid);
+    let sp = speed(pred);
     let mean_where = |s: &[f64], want: bool| -> Option<f64> {
         let v: Vec<f64> = (0..n)
             .filter(|&i| speech[i] == want)
             .map(|i| s[i])
             .collect();
-        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        kinematics::mean(&v)
     };
     let stillness_ratio = match (mean_where(&sp, false), mean_where(&sp, true)) {
         (Some(quiet), Some(talk)) if talk > 0.0 => Some(quiet / talk),
         _ => None,
     };
-    let speech_onsets: Vec<usize> = (20..n)
-        .filter(|&i| speech[i] && speech[i - 20..i].iter().all(|s| !s))
-        .collect();
-    let mut motion = vec![false; n];
-    for o in motion_onsets(pred) {
-        motion[o] = true;
-    }
-    let onset_alignment = if speech_onsets.is_empty() {
-        None
-    } else {
-        let hit = onset_hits(&speech_onsets, &motion, 0);
-        let chance: Vec<f64> = shifts(n, 25, seed ^ 0x0a5e7)
-            .into_iter()
-            .map(|s| onset_hits(&speech_onsets, &motion, s))
-            .collect();
-        let chance = chance.iter().sum::<f64>() / chance.len().max(1) as f64;
-        (chance > 0.0).then(|| hit / chance)
-    };
+    // Derivatives where the real track is valid, so both sides cover the same frames.
+    let k = kinematics::kinematics(pred, valid);
+    let (hellinger_speed, hellinger_accel) =
+        kinematics::hellinger_speed_accel(&k, truth_kinematics);
+    let all = vec![true; n];
+    let beats = kinematics::motion_beats_s(pred, &all);
+    let reversed: Vec<Angles> = pred.iter().rev().copied().collect();
+    let beats_reversed = kinematics::motion_beats_s(&reversed, &all);
+    let beat = beat_consistency(onsets_s, &beats, BEAT_SIGMA_S);
+    let beat_control = beat_consistency(onsets_s, &beats_reversed, BEAT_SIGMA_S);
     let amp: Vec<f64> = (0..3)
         .filter_map(|k| {
             let t = std_dev(&axis(truth, k));
             (t > 0.0).then(|| std_dev(&axis(pred, k)) / t)
         })
         .collect();
-    let mean_speed = |s: &[f64]| s.iter().sum::<f64>() / s.len().max(1) as f64;
+    let speed_pred = kinematics::mean(&k.speed);
+    let speed_truth = kinematics::mean(&truth_kinematics.speed);
     Scores {
         mse: Some(se_std / m),
         rmse_deg: Some((se_deg / m).sqrt()),
-        cca: cca_on_valid(pred, truth, valid, 0),
-        cca_shift_control: (!controls.is_empty())
-            .then(|| controls.iter().sum::<f64>() / controls.len() as f64),
+        cca,
+        cca_control,
+        sync_gain: gain(cca, cca_control),
         r: std::array::from_fn(|k| pearson(&axis(pred, k), &axis(truth, k))),
+        beat_consistency: beat,
+        beat_control,
+        beat_gain: gain(beat, beat_control),
+        hellinger_speed,
+        hellinger_accel,
+        jerk_deg_s3: kinematics::mean(&k.jerk),
         stillness_ratio,
-        onset_alignment,
-        amplitude_ratio: (!amp.is_empty()).then(|| amp.iter().sum::<f64>() / amp.len() as f64),
-        velocity_ratio: (mean_speed(&st) > 0.0).then(|| mean_speed(&sp) / mean_speed(&st)),
+        onset_alignment: onset_alignment(pred, speech, seed),
+        amplitude_ratio: median(amp),
+        velocity_ratio: match (speed_pred, speed_truth) {
+            (Some(p), Some(t)) if t > 0.0 => Some(p / t),
+            _ => None,
+        },
+        speed_deg_s: speed_pred,
     }
 }
 
 /// Mean of each score over clips, skipping undefined values.
 pub fn average(all: &[Scores]) -> Scores {
-    let avg = |f: &dyn Fn(&Scores) -> Option<f64>| -> Option<f64> {
-        let v: Vec<f64> = all.iter().filter_map(f).collect();
-        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-    };
-    Scores {
-        mse: avg(&|s| s.mse),
-        rmse_deg: avg(&|s| s.rmse_deg),
-        cca: avg(&|s| s.cca),
-        cca_shift_control: avg(&|s| s.cca_shift_control),
-        r: std::array::from_fn(|k| avg(&|s| s.r[k])),
-        stillness_ratio: avg(&|s| s.stillness_ratio),
-        onset_alignment: avg(&|s| s.onset_alignment),
-        amplitude_ratio: avg(&|s| s.amplitude_ratio),
-        velocity_ratio: avg(&|s| s.velocity_ratio),
-    }
+    Scores::from_values(std::array::from_fn(|i| {
+        let v: Vec<f64> = all.iter().filter_map(|s| s.values()[i]).collect();
+        kinematics::mean(&v)
+    }))
+}
+
+/// Standard error of each mean over clips (sample deviation / √n; `None` below 2 clips).
+pub fn standard_error(all: &[Scores]) -> Scores {
+    Scores::from_values(std::array::from_fn(|i| {
+        let v: Vec<f64> = all.iter().filter_map(|s| s.values()[i]).collect();
+        if v.len() < 2 {
+            return None;
+        }
+        let n = v.len() as f64;
+        let m = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+        Some((var / n).sqrt())
+    }))
 }
 
 #[cfg(test)]
@@ -281,14 +500,19 @@ mod tests {
     }
 
     #[test]
-    fn a_perfect_prediction_scores_perfectly_and_beats_its_shift_control() {
+    fn a_perfect_prediction_scores_perfectly_and_beats_its_control() {
         let truth = wave(3000, 1.1, 0.0);
         let valid = vec![true; 3000];
         let speech = vec![true; 3000];
-        let s = score(&truth, &truth, &valid, &speech, [1.0; 3], 1);
+        let r = Reference::from_parts(&truth, &valid, speech, vec![1.0, 5.0, 20.0], [1.0; 3]);
+        let s = score(&truth, &r, 1);
         assert_eq!(s.mse, Some(0.0));
         assert!((s.cca.expect("cca") - 1.0).abs() < 1e-9);
-        assert!(s.cca_shift_control.expect("control") < 0.9);
+        assert!(s.cca_control.expect("control") < 0.9);
+        assert!(s.sync_gain.expect("gain") > 0.1);
+        assert_eq!(s.hellinger_speed, Some(0.0));
+        assert_eq!(s.hellinger_accel, Some(0.0));
+        assert!((s.velocity_ratio.expect("speed") - 1.0).abs() < 1e-9);
         assert!(s.r.iter().all(|r| (r.expect("r") - 1.0).abs() < 1e-9));
         assert!((s.amplitude_ratio.expect("amp") - 1.0).abs() < 1e-9);
     }
@@ -301,10 +525,16 @@ mod tests {
         let std: [f32; 3] = std::array::from_fn(|k| {
             std_dev(&truth.iter().map(|a| f64::from(a[k])).collect::<Vec<_>>()) as f32
         });
-        let s = score(&still, &truth, &valid, &vec![true; 1000], std, 1);
+        let r = Reference::from_parts(&truth, &valid, vec![true; 1000], vec![], std);
+        let s = score(&still, &r, 1);
         assert_eq!(s.cca, None);
         assert!((s.mse.expect("mse") - 1.0).abs() < 0.02, "{:?}", s.mse);
         assert_eq!(s.velocity_ratio, Some(0.0));
+        assert_eq!(s.beat_consistency, None, "no onsets");
+        assert!(
+            s.hellinger_speed.expect("speed") > 0.9,
+            "a still head moves unlike a real one"
+        );
     }
 
     #[test]
@@ -320,8 +550,51 @@ mod tests {
                 }
             })
             .collect();
-        let s = score(&moving, &moving, &vec![true; n], &speech, [1.0; 3], 2);
+        let valid = vec![true; n];
+        let r = Reference::from_parts(&moving, &valid, speech, vec![], [1.0; 3]);
+        let s = score(&moving, &r, 2);
         assert!(s.stillness_ratio.expect("ratio") < 0.1);
+    }
+
+    /// Mean and standard error of a sample.
+    fn mean_se(v: &[f64]) -> (f64, f64) {
+        let n = v.len() as f64;
+        let m = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+        (m, (var / n).sqrt())
+    }
+
+    #[test]
+    fn smooth_random_curves_gain_nothing_over_the_control() {
+        // Two independent 1 s-smoothed random curves per trial, on 5 s clips (where the
+        // circular-shift control was most biased), and onsets at random times.
+        let (n, trials) = (500, 400);
+        let (lo, hi) = ([-5.0; 3], [5.0; 3]);
+        let (mut sync, mut beat, mut circular) = (vec![], vec![], vec![]);
+        let valid = vec![true; n];
+        for t in 0..trials {
+            let pred = super::super::baselines::random(n, lo, hi, 100, 2 * t);
+            let truth = super::super::baselines::random(n, lo, hi, 100, 2 * t + 1);
+            let onsets: Vec<f64> =
+                super::super::baselines::random(n / 50, [0.0; 3], [5.0; 3], 0, t)
+                    .iter()
+                    .map(|a| f64::from(a[0]))
+                    .collect();
+            let r = Reference::from_parts(&truth, &valid, vec![true; n], onsets, [1.0; 3]);
+            let s = score(&pred, &r, t);
+            sync.push(s.sync_gain.expect("gain"));
+            beat.push(s.beat_gain.expect("beat gain"));
+            let cca = s.cca.expect("cca");
+            let shifted = cca_on_valid(|i| pred[(i + n / 2) % n], &truth, &valid).expect("cca");
+            circular.push(cca - shifted);
+        }
+        let (m, se) = mean_se(&sync);
+        assert!(m.abs() < 2.5 * se, "sync gain {m:.4} ± {se:.4}");
+        let (m, se) = mean_se(&beat);
+        assert!(m.abs() < 2.5 * se, "beat gain {m:.4} ± {se:.4}");
+        // The control this replaced would have credited the curves with sync.
+        let (m, se) = mean_se(&circular);
+        assert!(m > 4.0 * se, "circular-shift gain {m:.4} ± {se:.4}");
     }
 
     #[test]

@@ -6,13 +6,16 @@
 
 pub mod baselines;
 pub mod cca;
+pub mod frechet;
+pub mod kinematics;
 pub mod metrics;
+pub mod onsets;
 pub mod report;
 
 use crate::corpus::{Angles, Clip, Corpus, Split};
 use crate::model::Model;
 use crate::model::train::{Mode, TrainConfig, TrainError, train};
-use metrics::{Scores, average, score, speech_frames};
+use metrics::{Reference, Scores, average, score, standard_error};
 
 /// How clips are split into training and test.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -58,6 +61,14 @@ pub struct MethodResult {
     pub name: String,
     /// Mean over clips.
     pub mean: Scores,
+    /// Standard error of each mean over clips.
+    pub se: Scores,
+    /// Fréchet distance of its windowed motion statistics to the real motion's, pooled over
+    /// the test clips ([`frechet`]).
+    pub frechet: Option<f64>,
+    /// Mean absolute difference between two samples for the same audio, degrees (TalkSHOW's
+    /// diversity; 0 for a deterministic method).
+    pub diversity_deg: Option<f64>,
     /// Per test clip: name and scores.
     pub clips: Vec<(String, Scores)>,
     /// Per test clip: the predicted trajectory (degrees, 100 Hz), for plots.
@@ -266,11 +277,18 @@ pub fn evaluate(
         .map(|m| MethodResult {
             name: m.to_string(),
             mean: Scores::default(),
+            se: Scores::default(),
+            frechet: None,
+            diversity_deg: None,
             clips: vec![],
             trajectories: vec![],
         })
         .collect();
     let mut truth = Vec::new();
+    let mut diversity: Vec<Vec<Option<f64>>> = vec![vec![]; results.len()];
+    let mut windows: std::collections::HashMap<String, Vec<[f64; frechet::DIM]>> =
+        Default::default();
+    let mut real_windows = Vec::new();
     for (f, (train_clips, test_clips)) in folds.iter().enumerate() {
         progress(&format!(
             "fold {}/{}: {} training clips, {} test clips",
@@ -314,42 +332,66 @@ pub fn evaluate(
             (None, None)
         };
         for clip in test_clips {
-            let speech = speech_frames(&clip.log_energy);
+            let reference = Reference::new(
+                &clip.angles,
+                &clip.valid,
+                &clip.log_energy,
+                &clip.audio,
+                stats.std,
+            );
             let n = clip.len();
             let seed = cfg.seed ^ hash(&clip.name);
             let bp_pred = bp.predict(&clip.features);
-            for r in &mut results {
-                let pred = match r.name.as_str() {
-                    n if n == main => bp_pred.clone(),
-                    n if n == smooth => crate::model::file::moving_average(
-                        &bp_pred,
-                        crate::model::file::OUTPUT_SMOOTHING_FRAMES,
-                    ),
-                    "bp-paper" => bp_paper
-                        .as_ref()
-                        .map(|m| m.predict(&clip.features))
-                        .unwrap_or_default(),
-                    "linear" => linear
-                        .as_ref()
-                        .map(|m| m.predict(&clip.features))
-                        .unwrap_or_default(),
-                    "random" => baselines::random(n, stats.lo, stats.hi, 0, seed),
-                    "random-smooth-0.2s" => baselines::random(n, stats.lo, stats.hi, 20, seed),
-                    "random-smooth-1s" => baselines::random(n, stats.lo, stats.hi, 100, seed),
-                    "still" => vec![stats.mean; n],
-                    "wobbler" => baselines::wobbler(&clip.audio, n, seed),
-                    _ => clip.angles.clone(),
+            for (r, div) in results.iter_mut().zip(&mut diversity) {
+                let predict = |seed: u64| -> Option<Vec<Angles>> {
+                    Some(match r.name.as_str() {
+                        n if n == main => bp_pred.clone(),
+                        n if n == smooth => crate::model::file::moving_average(
+                            &bp_pred,
+                            crate::model::file::OUTPUT_SMOOTHING_FRAMES,
+                        ),
+                        "bp-paper" => bp_paper.as_ref()?.predict(&clip.features),
+                        "linear" => linear.as_ref()?.predict(&clip.features),
+                        "random" => baselines::random(n, stats.lo, stats.hi, 0, seed),
+                        "random-smooth-0.2s" => baselines::random(n, stats.lo, stats.hi, 20, seed),
+                        "random-smooth-1s" => baselines::random(n, stats.lo, stats.hi, 100, seed),
+                        "still" => vec![stats.mean; n],
+                        "wobbler" => baselines::wobbler(&clip.audio, n, seed),
+                        _ => clip.angles.clone(),
+                    })
                 };
-                let s = score(&pred, &clip.angles, &clip.valid, &speech, stats.std, seed);
+                let pred = predict(seed).unwrap_or_default();
+                let stochastic = matches!(
+                    r.name.as_str(),
+                    "random" | "random-smooth-0.2s" | "random-smooth-1s" | "wobbler"
+                );
+                div.push(if stochastic {
+                    let other = predict(seed ^ DIVERSITY_SEED).unwrap_or_default();
+                    mean_abs_difference(&pred, &other, &clip.valid)
+                } else {
+                    Some(0.0)
+                });
+                let s = score(&pred, &reference, seed);
                 r.clips.push((clip.name.clone(), s));
+                windows
+                    .entry(r.name.clone())
+                    .or_default()
+                    .extend(frechet::window_stats(&pred, &clip.valid));
                 r.trajectories.push(pred);
             }
+            real_windows.extend(frechet::window_stats(&clip.angles, &clip.valid));
             truth.push((clip.name.clone(), clip.angles.clone(), clip.valid.clone()));
         }
     }
-    for r in &mut results {
+    for (r, div) in results.iter_mut().zip(&diversity) {
         let per_clip: Vec<Scores> = r.clips.iter().map(|(_, s)| *s).collect();
         r.mean = average(&per_clip);
+        r.se = standard_error(&per_clip);
+        r.frechet = windows
+            .get(&r.name)
+            .and_then(|w| frechet::standardised_frechet(w, &real_windows));
+        let d: Vec<f64> = div.iter().flatten().copied().collect();
+        r.diversity_deg = kinematics::mean(&d);
     }
     let protocol = match cfg.protocol {
         Protocol::ManifestSplit if needs_training => {
@@ -366,6 +408,21 @@ pub fn evaluate(
         methods: results,
         truth,
     })
+}
+
+/// Seed offset of the second sample a stochastic method's diversity is measured with.
+const DIVERSITY_SEED: u64 = 0xd1e5_17e5;
+
+/// Mean over valid frames and axes of |a − b|, degrees.
+fn mean_abs_difference(a: &[Angles], b: &[Angles], valid: &[bool]) -> Option<f64> {
+    let d: Vec<f64> = a
+        .iter()
+        .zip(b)
+        .zip(valid)
+        .filter(|(_, v)| **v)
+        .map(|((x, y), _)| (0..3).map(|k| f64::from((x[k] - y[k]).abs())).sum::<f64>() / 3.0)
+        .collect();
+    kinematics::mean(&d)
 }
 
 /// A stable per-clip seed offset (FNV-1a of the name).

@@ -1,7 +1,7 @@
 //! The evaluation table: printed for people, JSON for scripts.
 
-use super::Report;
-use super::metrics::Scores;
+use super::metrics::{SCORE_NAMES, Scores};
+use super::{MethodResult, Report};
 use serde_json::{Value, json};
 
 fn num(v: Option<f64>) -> Value {
@@ -9,29 +9,21 @@ fn num(v: Option<f64>) -> Value {
         .map_or(Value::Null, |x| json!((x * 1e4).round() / 1e4))
 }
 
-/// CCA minus its shift control: the speech-locked part.
-pub fn sync_gain(s: &Scores) -> Option<f64> {
-    Some(s.cca? - s.cca_shift_control?)
-}
-
-fn scores_json(s: &Scores) -> serde_json::Map<String, Value> {
+fn scores_json(s: &Scores, se: Option<&Scores>) -> serde_json::Map<String, Value> {
     let mut m = serde_json::Map::new();
-    m.insert("mse".into(), num(s.mse));
-    m.insert("rmse_deg".into(), num(s.rmse_deg));
-    m.insert("cca".into(), num(s.cca));
-    m.insert("cca_shift_control".into(), num(s.cca_shift_control));
-    m.insert("sync_gain".into(), num(sync_gain(s)));
-    m.insert("r_pitch".into(), num(s.r[0]));
-    m.insert("r_yaw".into(), num(s.r[1]));
-    m.insert("r_roll".into(), num(s.r[2]));
-    m.insert("stillness_ratio".into(), num(s.stillness_ratio));
-    m.insert("onset_alignment".into(), num(s.onset_alignment));
-    m.insert("amplitude_ratio".into(), num(s.amplitude_ratio));
-    m.insert("velocity_ratio".into(), num(s.velocity_ratio));
+    for (name, v) in SCORE_NAMES.iter().zip(s.values()) {
+        m.insert((*name).into(), num(v));
+    }
+    if let Some(se) = se {
+        for (name, v) in SCORE_NAMES.iter().zip(se.values()) {
+            m.insert(format!("{name}_se"), num(v));
+        }
+    }
     m
 }
 
-/// `{"protocol", "clips", "methods": [{"name", "mse", …, "per_clip": [...]}, …]}`.
+/// `{"protocol", "clips", "methods": [{"name", "mse", "mse_se", …, "frechet",
+/// "diversity_deg", "per_clip": [...]}, …], "best": {measure: method}}`.
 pub fn to_json(r: &Report) -> Value {
     let methods: Vec<Value> = r
         .methods
@@ -39,14 +31,16 @@ pub fn to_json(r: &Report) -> Value {
         .map(|m| {
             let mut o = serde_json::Map::new();
             o.insert("name".into(), json!(m.name));
-            o.extend(scores_json(&m.mean));
+            o.extend(scores_json(&m.mean, Some(&m.se)));
+            o.insert("frechet".into(), num(m.frechet));
+            o.insert("diversity_deg".into(), num(m.diversity_deg));
             let per_clip: Vec<Value> = m
                 .clips
                 .iter()
                 .map(|(clip, s)| {
                     let mut c = serde_json::Map::new();
                     c.insert("clip".into(), json!(clip));
-                    c.extend(scores_json(s));
+                    c.extend(scores_json(s, None));
                     Value::Object(c)
                 })
                 .collect();
@@ -54,48 +48,165 @@ pub fn to_json(r: &Report) -> Value {
             Value::Object(o)
         })
         .collect();
-    json!({ "protocol": r.protocol, "clips": r.clips, "methods": methods })
+    let best: serde_json::Map<String, Value> = best_per_measure(r)
+        .into_iter()
+        .map(|(measure, method)| (measure.to_string(), json!(method)))
+        .collect();
+    json!({ "protocol": r.protocol, "clips": r.clips, "methods": methods, "best": best })
 }
 
-/// The table as aligned text.
+/// How a measure ranks methods.
+enum Better {
+    Higher,
+    Lower,
+    /// Closest to the real motion's value (on a log scale: ratios).
+    LikeReal,
+}
+
+/// The measures a method is ranked on, each the way it is won.
+const MEASURES: [(&str, Better); 13] = [
+    ("mse", Better::Lower),
+    ("cca", Better::Higher),
+    ("sync_gain", Better::Higher),
+    ("r_pitch", Better::Higher),
+    ("beat_gain", Better::Higher),
+    ("onset_alignment", Better::Higher),
+    ("amplitude_ratio", Better::LikeReal),
+    ("velocity_ratio", Better::LikeReal),
+    ("stillness_ratio", Better::LikeReal),
+    ("jerk_deg_s3", Better::LikeReal),
+    ("hellinger_speed", Better::Lower),
+    ("hellinger_accel", Better::Lower),
+    ("frechet", Better::Lower),
+];
+
+fn value(m: &MethodResult, measure: &str) -> Option<f64> {
+    match measure {
+        "frechet" => m.frechet,
+        _ => m.mean.get(measure),
+    }
+    .filter(|v| v.is_finite())
+}
+
+/// For each measure, the method (other than the real motion) that does best on it.
+pub fn best_per_measure(r: &Report) -> Vec<(&'static str, String)> {
+    let real = r.methods.iter().find(|m| m.name == "real");
+    MEASURES
+        .iter()
+        .filter_map(|(measure, better)| {
+            let real_value = real.and_then(|m| value(m, measure));
+            let cost = |m: &MethodResult| -> Option<f64> {
+                let v = value(m, measure)?;
+                Some(match better {
+                    Better::Higher => -v,
+                    Better::Lower => v,
+                    Better::LikeReal => (v.max(1e-9) / real_value?.max(1e-9)).ln().abs(),
+                })
+            };
+            r.methods
+                .iter()
+                .filter(|m| m.name != "real")
+                .filter_map(|m| Some((cost(m)?, m)))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(_, m)| (*measure, m.name.clone()))
+        })
+        .collect()
+}
+
+fn f(v: Option<f64>) -> String {
+    v.map_or("—".to_string(), |x| format!("{x:.3}"))
+}
+
+fn with_se(v: Option<f64>, se: Option<f64>) -> String {
+    match (v, se) {
+        (Some(v), Some(se)) => format!("{v:.3}±{se:.3}"),
+        (v, _) => f(v),
+    }
+}
+
+/// The table as aligned text: how each method follows the speech, how it moves, and which
+/// method wins each measure.
 pub fn to_table(r: &Report) -> String {
-    let f = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.3}"));
     let mut out = format!(
-        "protocol: {}, {} test clips; means over clips\n",
+        "protocol: {}, {} test clips; means over clips (± standard error)\n\n",
         r.protocol, r.clips
     );
+    out += "paired with the recorded motion: the paper's measures and the speech-locked gains\n";
     out += &format!(
-        "{:<20} {:>7} {:>8} {:>7} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n",
+        "{:<20} {:>7} {:>7} {:>7} {:>8} {:>13} {:>7} {:>7} {:>7} {:>13} {:>7}\n",
         "method",
         "MSE",
         "RMSE°",
         "CCA",
-        "shifted",
-        "sync",
+        "control",
+        "sync gain",
         "r_pitch",
         "r_yaw",
         "r_roll",
-        "still",
-        "onset",
-        "amp"
+        "beat gain",
+        "onset"
     );
     for m in &r.methods {
-        let s = &m.mean;
+        let (s, e) = (&m.mean, &m.se);
         out += &format!(
-            "{:<20} {:>7} {:>8} {:>7} {:>8} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n",
+            "{:<20} {:>7} {:>7} {:>7} {:>8} {:>13} {:>7} {:>7} {:>7} {:>13} {:>7}\n",
             m.name,
             f(s.mse),
             f(s.rmse_deg),
             f(s.cca),
-            f(s.cca_shift_control),
-            f(sync_gain(s)),
+            f(s.cca_control),
+            with_se(s.sync_gain, e.sync_gain),
             f(s.r[0]),
             f(s.r[1]),
             f(s.r[2]),
-            f(s.stillness_ratio),
+            with_se(s.beat_gain, e.beat_gain),
             f(s.onset_alignment),
-            f(s.amplitude_ratio)
         );
     }
+    out += "\nhow it moves, against the real motion's distribution\n";
+    out += &format!(
+        "{:<20} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
+        "method",
+        "amp",
+        "vel",
+        "°/s",
+        "still",
+        "H_speed",
+        "H_accel",
+        "Fréchet",
+        "jerk°/s³",
+        "diversity"
+    );
+    for m in &r.methods {
+        let s = &m.mean;
+        out += &format!(
+            "{:<20} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
+            m.name,
+            f(s.amplitude_ratio),
+            f(s.velocity_ratio),
+            f(s.speed_deg_s),
+            f(s.stillness_ratio),
+            f(s.hellinger_speed),
+            f(s.hellinger_accel),
+            f(m.frechet),
+            s.jerk_deg_s3.map_or("—".into(), |v| format!("{v:.0}")),
+            f(m.diversity_deg),
+        );
+    }
+    let best = best_per_measure(r);
+    out += "\nbest (amp, vel, still, jerk: closest to the real motion's)\n";
+    for (measure, method) in &best {
+        out += &format!("  {measure:<16} {method}\n");
+    }
+    let mut wins: Vec<(String, usize)> = vec![];
+    for (_, method) in &best {
+        match wins.iter_mut().find(|(m, _)| m == method) {
+            Some((_, n)) => *n += 1,
+            None => wins.push((method.clone(), 1)),
+        }
+    }
+    wins.sort_by_key(|w| std::cmp::Reverse(w.1));
+    let list: Vec<String> = wins.iter().map(|(m, n)| format!("{m} {n}")).collect();
+    out += &format!("wins of {}: {}\n", best.len(), list.join(", "));
     out
 }

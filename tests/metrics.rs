@@ -1,0 +1,108 @@
+//! nod's motion metrics against other libraries' outputs (`tests/fixtures/motion`, made by
+//! `make_motion_fixture.py` beside it): librosa's onset detector, numpy/scipy kinematics,
+//! histograms, Hellinger distance, motion beats (scipy's `argrelextrema`) and the Fréchet
+//! distance (`scipy.linalg.sqrtm`).
+
+mod support;
+
+use nod::audio::SpeechFile;
+use nod::corpus::Angles;
+use nod::eval::frechet::{DIM, frechet_distance};
+use nod::eval::kinematics::{hellinger_speed_accel, kinematics, mean, motion_beats_s};
+use nod::eval::metrics::{BEAT_SIGMA_S, beat_consistency};
+use nod::eval::onsets::{onset_frames, onset_strength};
+use serde_json::Value;
+use support::root;
+
+fn fixture() -> Value {
+    let text = std::fs::read_to_string(root().join("tests/fixtures/motion/motion_cases.json"))
+        .expect("fixture");
+    serde_json::from_str(&text).expect("json")
+}
+
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+fn angles(v: &Value) -> Vec<Angles> {
+    v.as_array()
+        .expect("rows")
+        .iter()
+        .map(|r| std::array::from_fn(|k| r[k].as_f64().expect("number") as f32))
+        .collect()
+}
+
+#[test]
+fn onsets_match_librosa() {
+    let v = fixture();
+    let audio = SpeechFile::read_all(&root().join("assets/speech/arctic_a0007.wav")).expect("wav");
+    let env = onset_strength(&audio);
+    let want = numbers(&v["onsets"]["envelope"]);
+    assert_eq!(env.len(), want.len());
+    let worst = env
+        .iter()
+        .zip(&want)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f64, f64::max);
+    // librosa works in float32: its envelope carries ~1e-4 dB of rounding.
+    assert!(worst < 1e-3, "onset strength differs by {worst}");
+    let frames: Vec<usize> = v["onsets"]["frames"]
+        .as_array()
+        .expect("frames")
+        .iter()
+        .map(|f| f.as_u64().expect("frame") as usize)
+        .collect();
+    assert!(frames.len() > 10, "a sentence has many onsets");
+    assert_eq!(onset_frames(&audio), frames);
+}
+
+#[test]
+fn kinematics_hellinger_and_beats_match_numpy_and_scipy() {
+    let v = fixture();
+    for (i, case) in v["motion"].as_array().expect("cases").iter().enumerate() {
+        let (a, b) = (angles(&case["a"]), angles(&case["b"]));
+        let valid = vec![true; a.len()];
+        let (ka, kb) = (kinematics(&a, &valid), kinematics(&b, &valid));
+        let (hs, ha) = hellinger_speed_accel(&ka, &kb);
+        let close = |ours: f64, key: &str, tol: f64| {
+            let want = case[key].as_f64().expect(key);
+            assert!(
+                (ours - want).abs() <= tol * want.abs().max(1.0),
+                "case {i} {key}: {ours} vs {want}"
+            );
+        };
+        close(hs.expect("speed"), "hellinger_speed", 1e-9);
+        close(ha.expect("accel"), "hellinger_accel", 1e-9);
+        close(mean(&ka.jerk).expect("jerk"), "mean_jerk_a", 1e-5);
+        let beats = motion_beats_s(&a, &valid);
+        let want = numbers(&case["beats_a"]);
+        assert_eq!(beats.len(), want.len(), "case {i} beats");
+        assert!(beats.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9));
+        let onsets = numbers(&case["onsets_s"]);
+        close(
+            beat_consistency(&onsets, &beats, BEAT_SIGMA_S).expect("score"),
+            "beat_consistency",
+            1e-9,
+        );
+    }
+}
+
+#[test]
+fn frechet_distance_matches_scipy() {
+    let v = fixture();
+    let rows = |x: &Value| -> Vec<[f64; DIM]> {
+        x.as_array()
+            .expect("rows")
+            .iter()
+            .map(|r| std::array::from_fn(|d| r[d].as_f64().expect("number")))
+            .collect()
+    };
+    let f = &v["frechet"];
+    let ours = frechet_distance(&rows(&f["a"]), &rows(&f["b"])).expect("distance");
+    let want = f["distance"].as_f64().expect("distance");
+    assert!((ours - want).abs() < 1e-6 * want, "{ours} vs {want}");
+}
