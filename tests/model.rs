@@ -480,6 +480,55 @@ fn leave_one_speaker_out_holds_out_every_clip_of_the_speaker() {
         .find(|m| m["name"] == "linear")
         .expect("the linear readout is evaluated");
     assert!(linear["r_pitch"].as_f64().is_some(), "{linear}");
+    let neck = v["methods"]
+        .as_array()
+        .expect("methods")
+        .iter()
+        .find(|m| m["name"] == "linear-neck")
+        .expect("the default recipe, readout and neck, is evaluated");
+    assert!(neck["sync_gain_se"].as_f64().is_some(), "{neck}");
+}
+
+#[test]
+fn nod_train_gives_a_prosody_model_its_neck_or_refuses_why_not() {
+    let dir = tempfile::tempdir().expect("tmp");
+    synthetic_corpus(dir.path(), true);
+    let d = dir.path();
+    let out = d.join("m.json");
+    let train = |extra: &[&str]| {
+        let mut args = vec!["train", "--corpus", s(d), "-o", s(&out), "--linear"];
+        args.extend_from_slice(extra);
+        args.iter().map(|a| a.to_string()).collect::<Vec<_>>()
+    };
+    let neck_of = || -> serde_json::Value {
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&out).expect("model")).expect("json");
+        v["neck"].clone()
+    };
+    let go = |args: Vec<String>, ok: bool| -> String {
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        if ok { run_ok(&refs) } else { run_err(&refs) }
+    };
+    go(train(&["--features", "prosody"]), true);
+    assert_eq!(neck_of()["natural_hz"], 3.0);
+    assert_eq!(neck_of()["pause_gain"], 0.2);
+    go(
+        train(&["--features", "prosody-live", "--neck-hz", "1.5"]),
+        true,
+    );
+    assert_eq!(neck_of()["natural_hz"], 1.5);
+    go(train(&["--features", "prosody", "--no-neck"]), true);
+    assert!(neck_of().is_null());
+    let err = go(train(&["--features", "prosody", "--neck-hz", "50"]), false);
+    assert!(
+        err.contains("--neck-hz / --pause-gain: neck.natural_hz = 50 is outside"),
+        "{err}"
+    );
+    let err = go(train(&["--pause-gain", "0.5"]), false);
+    assert!(
+        err.contains("need --features prosody or prosody-live"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -184,3 +184,53 @@ fn the_prosody_front_ends_stream_exactly_and_look_ahead_as_documented() {
         );
     }
 }
+
+/// Live audio runs the same model stage as a file: the bundled live model's output, neck
+/// included, frame for frame as `nod predict` computes it.
+#[test]
+fn live_output_follows_the_file_pipeline_through_the_neck() {
+    use nod::audio::capture::from_reader;
+    use nod::bus::control::Targets;
+    use nod::live::LiveTargets;
+    use nod::model::Model;
+    let model = Model::from_json(
+        include_str!("../assets/model/nod-live.json"),
+        std::path::Path::new("bundled"),
+    )
+    .expect("model");
+    assert!(model.neck.is_some(), "the live model has a neck");
+    let pcm: Vec<i16> = hound::WavReader::open(sample_wav())
+        .expect("wav")
+        .samples::<i16>()
+        .map(|s| s.expect("sample"))
+        .collect();
+    let audio: Vec<f32> = pcm.iter().map(|&s| f32::from(s) / 32768.0).collect();
+    let frames = extract(&audio, &model.features).expect("batch");
+    let features: Vec<_> = frames.iter().map(|f| f.features).collect();
+    let want = model.predict_smoothed(&features);
+    let raw = model.predict(&features);
+    let bytes: Vec<u8> = pcm.iter().flat_map(|s| s.to_le_bytes()).collect();
+    let source = from_reader(std::io::Cursor::new(bytes), 16_000);
+    let mut live = LiveTargets::new(source, &model, true).expect("pipeline");
+    let end = audio.len() as f64 / 16_000.0 + 1.0;
+    let mut t = 0.0;
+    while t < end && live.stats.predictions.len() < want.len() {
+        live.at(t);
+        t += 0.01;
+        std::thread::sleep(std::time::Duration::from_micros(50));
+    }
+    let got = &live.stats.predictions;
+    assert_eq!(got.len(), want.len(), "every frame predicted");
+    let mut neck_moved = 0.0f32;
+    for (index, angles) in got {
+        let i = *index as usize;
+        for k in 0..3 {
+            assert!((angles[k] - want[i][k]).abs() < 1e-3, "frame {i} axis {k}");
+            neck_moved = neck_moved.max((want[i][k] - raw[i][k]).abs());
+        }
+    }
+    assert!(
+        neck_moved > 0.1,
+        "the neck changes the output ({neck_moved}°)"
+    );
+}

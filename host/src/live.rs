@@ -8,13 +8,15 @@ use crate::bus::control::Targets;
 use crate::features::prosody::SpeechGate;
 use crate::features::{FeatureStream, FrontEnd};
 use crate::model::Model;
+use crate::model::neck::Neck;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 /// Frames of the causal moving average on the paper network's output: 5 frames (20 ms of group
 /// delay). Files get a centred 21-frame window; live audio has no future to look at, and every
 /// frame of smoothing here is latency. A model on the prosody filter bank is smooth by
-/// construction and gets none ([`smoothing_frames`]).
+/// construction and gets none ([`smoothing_frames`]); its neck, if it has one, is causal and
+/// runs here as it does on files.
 pub const LIVE_SMOOTHING_FRAMES: usize = 5;
 
 /// Frames of live output smoothing for `model`: 1 (none) on the prosody front end.
@@ -60,6 +62,7 @@ pub struct LiveTargets<'m> {
     history: [[f32; 3]; LIVE_SMOOTHING_FRAMES],
     filled: usize,
     width: usize,
+    neck: Option<Neck>,
     latest: [f32; 3],
     speech: bool,
     gate: SpeechGate,
@@ -93,6 +96,7 @@ impl<'m> LiveTargets<'m> {
             history: [[0.0; 3]; LIVE_SMOOTHING_FRAMES],
             filled: 0,
             width: smoothing_frames(model),
+            neck: model.neck.map(|n| Neck::new(n, model.rest())),
             latest: [0.0; 3],
             speech: false,
             gate: SpeechGate::default(),
@@ -169,7 +173,11 @@ impl<'m> LiveTargets<'m> {
                     sum[k] += h[k];
                 }
             }
-            self.latest = sum.map(|s| s / self.filled as f32);
+            let smoothed = sum.map(|s| s / self.filled as f32);
+            self.latest = match self.neck.as_mut() {
+                Some(neck) => neck.step(smoothed, &f.features),
+                None => smoothed,
+            };
             self.speech = self.gate.push(f.log_energy).0;
             if self.keep_predictions
                 && self.stats.predictions.len() < self.stats.predictions.capacity()

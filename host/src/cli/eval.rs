@@ -87,7 +87,8 @@ pub fn run(args: &Args) -> Result<()> {
         None if args.by_speaker => Protocol::Speakers,
         None => Protocol::ManifestSplit,
     };
-    let cfg = EvalConfig::new(protocol, args.train, training, args.seed);
+    let cfg = EvalConfig::new(protocol, args.train, training, args.seed)
+        .with_features(opts.features.clone());
     let r = evaluate(&corpus, model.as_ref(), &cfg, &mut |msg| {
         eprintln!("nod: {msg}")
     })?;

@@ -1,11 +1,13 @@
 //! `nod train --corpus DIR [-o MODEL] [--epochs N] [--seed S] [--paper | --linear] [--hidden H]
-//! [--features SET]`.
+//! [--features SET] [--neck-hz HZ] [--pause-gain G | --no-neck]`.
 
 use super::feature_set::FeatureSet;
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use nod::corpus::{self, Clip, LoadOptions, Split};
+use nod::features::{FeatureConfig, FrontEnd};
 use nod::model::Model;
+use nod::model::neck::NeckConfig;
 use nod::model::train::{Mode, TrainConfig, train};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -52,6 +54,37 @@ pub struct Args {
     /// prosody-live (the filter bank for `nod listen`).
     #[arg(long, value_enum, default_value_t = FeatureSet::Standard)]
     features: FeatureSet,
+    /// Natural frequency of the model's neck, Hz (prosody front ends; default 1.5).
+    #[arg(long, conflicts_with = "no_neck")]
+    neck_hz: Option<f32>,
+    /// Share of the motion the neck keeps in pauses, 0..=1 (prosody front ends; default 0.2).
+    #[arg(long, conflicts_with = "no_neck")]
+    pause_gain: Option<f32>,
+    /// No neck: the readout's output as it is (prosody front ends).
+    #[arg(long)]
+    no_neck: bool,
+}
+
+/// The neck the arguments ask for: the default on a prosody front end, none on the paper's
+/// features (where asking for one is an error, not ignored).
+fn neck(args: &Args, features: &FeatureConfig) -> Result<Option<NeckConfig>> {
+    let asked = args.neck_hz.is_some() || args.pause_gain.is_some() || args.no_neck;
+    if features.front_end != FrontEnd::Prosody {
+        if asked {
+            bail!("--neck-hz, --pause-gain and --no-neck need --features prosody or prosody-live");
+        }
+        return Ok(None);
+    }
+    if args.no_neck {
+        return Ok(None);
+    }
+    let n = NeckConfig {
+        natural_hz: args.neck_hz.unwrap_or(NeckConfig::DEFAULT.natural_hz),
+        pause_gain: args.pause_gain.unwrap_or(NeckConfig::DEFAULT.pause_gain),
+    };
+    n.check()
+        .map_err(|e| anyhow::anyhow!("--neck-hz / --pause-gain: {e}"))?;
+    Ok(Some(n))
 }
 
 /// Runs the command.
@@ -59,6 +92,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut opts = LoadOptions::default();
     opts.remove_mean = !args.keep_mean;
     opts.features = args.features.or_low_latency(args.low_latency).config();
+    let neck = neck(args, &opts.features)?;
     let corpus = corpus::load(&args.corpus, &opts)?;
     let clips: Vec<&Clip> = corpus
         .clips
@@ -95,7 +129,8 @@ pub fn run(args: &Args) -> Result<()> {
         &args.corpus.display().to_string(),
         &command,
         cfg,
-    );
+    )
+    .with_neck(neck);
     model.save(&args.output)?;
     eprintln!(
         "nod: trained on {} clips ({} for validation), {} epochs (kept epoch {}), {:.1} s → {}",

@@ -24,6 +24,9 @@
 //! - `amplitude_ratio` and `velocity_ratio`: the prediction's standard deviation (median over
 //!   axes) and mean 25 Hz angular speed over the real motion's (1 = as lively as the speaker).
 //!
+//! Over clips, every score is averaged arithmetically except the ratios (stillness, onset
+//! alignment, amplitude, velocity), which are averaged geometrically.
+//!
 //! Speech frames: log energy within 35 dB of the clip's 95th percentile, with 50 ms of hangover
 //! either side.
 
@@ -460,25 +463,51 @@ pub fn score(pred: &[Angles], reference: &Reference<'_>, seed: u64) -> Scores {
     }
 }
 
-/// Mean of each score over clips, skipping undefined values.
+/// Scores that are ratios (1 = like the reference): averaged geometrically, since a mean of
+/// ratios is dominated by the clips whose denominator is smallest (a nearly still speaker
+/// makes any moving prediction look many times too lively).
+const RATIOS: [&str; 4] = [
+    "stillness_ratio",
+    "onset_alignment",
+    "amplitude_ratio",
+    "velocity_ratio",
+];
+
+/// The values of score `i` over clips, on the scale they are averaged on (log for ratios, so a
+/// ratio of 0 — a still head — makes the geometric mean 0).
+fn averaged_values(all: &[Scores], i: usize) -> (Vec<f64>, bool) {
+    let ratio = RATIOS.contains(&SCORE_NAMES[i]);
+    let v = all
+        .iter()
+        .filter_map(|s| s.values()[i])
+        .filter(|v| !ratio || *v >= 0.0)
+        .map(|v| if ratio { v.ln() } else { v })
+        .collect();
+    (v, ratio)
+}
+
+/// Mean of each score over clips, skipping undefined values; ratios geometrically.
 pub fn average(all: &[Scores]) -> Scores {
     Scores::from_values(std::array::from_fn(|i| {
-        let v: Vec<f64> = all.iter().filter_map(|s| s.values()[i]).collect();
-        kinematics::mean(&v)
+        let (v, ratio) = averaged_values(all, i);
+        kinematics::mean(&v).map(|m| if ratio { m.exp() } else { m })
     }))
 }
 
-/// Standard error of each mean over clips (sample deviation / √n; `None` below 2 clips).
+/// Standard error of each mean over clips (sample deviation / √n; `None` below 2 clips); for
+/// ratios that of the geometric mean (delta method: mean × standard error of the logs).
 pub fn standard_error(all: &[Scores]) -> Scores {
     Scores::from_values(std::array::from_fn(|i| {
-        let v: Vec<f64> = all.iter().filter_map(|s| s.values()[i]).collect();
+        let (v, ratio) = averaged_values(all, i);
         if v.len() < 2 {
             return None;
         }
         let n = v.len() as f64;
         let m = v.iter().sum::<f64>() / n;
         let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
-        Some((var / n).sqrt())
+        let se = (var / n).sqrt();
+        let se = if ratio { m.exp() * se } else { se };
+        se.is_finite().then_some(se)
     }))
 }
 
@@ -595,6 +624,20 @@ mod tests {
         // The control this replaced would have credited the curves with sync.
         let (m, se) = mean_se(&circular);
         assert!(m > 4.0 * se, "circular-shift gain {m:.4} ± {se:.4}");
+    }
+
+    #[test]
+    fn ratios_average_geometrically_and_the_rest_arithmetically() {
+        let clip = |ratio: f64, cca: f64| Scores {
+            amplitude_ratio: Some(ratio),
+            cca: Some(cca),
+            ..Scores::default()
+        };
+        let all = [clip(4.0, 0.2), clip(0.25, 0.4)];
+        let m = average(&all);
+        assert!((m.amplitude_ratio.expect("ratio") - 1.0).abs() < 1e-12);
+        assert!((m.cca.expect("cca") - 0.3).abs() < 1e-12);
+        assert!(standard_error(&all).cca.expect("se") > 0.0);
     }
 
     #[test]

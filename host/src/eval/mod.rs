@@ -13,7 +13,9 @@ pub mod onsets;
 pub mod report;
 
 use crate::corpus::{Angles, Clip, Corpus, Split};
+use crate::features::{FeatureConfig, FrontEnd};
 use crate::model::Model;
+use crate::model::neck::NeckConfig;
 use crate::model::train::{Mode, TrainConfig, TrainError, train};
 use metrics::{Reference, Scores, average, score, standard_error};
 
@@ -40,6 +42,10 @@ pub struct EvalConfig {
     pub training: TrainConfig,
     /// Seed for baselines and shift controls.
     pub seed: u64,
+    /// The front end the corpus was loaded with (trained models record it).
+    pub features: FeatureConfig,
+    /// The neck of the `linear-neck` method (trained on a prosody front end).
+    pub neck: NeckConfig,
 }
 
 impl EvalConfig {
@@ -50,7 +56,15 @@ impl EvalConfig {
             train,
             training,
             seed,
+            features: FeatureConfig::default(),
+            neck: NeckConfig::DEFAULT,
         }
+    }
+
+    /// The same, on a corpus loaded with `features`.
+    pub fn with_features(mut self, features: FeatureConfig) -> Self {
+        self.features = features;
+        self
     }
 }
 
@@ -255,14 +269,27 @@ pub fn evaluate(
     }
     // A given model without a hidden layer is the linear readout, and named so.
     let given_linear = !needs_training && model.is_some_and(|m| m.hidden_units() == 0);
-    let (main, smooth) = if given_linear {
-        ("linear", "linear-smooth")
-    } else {
-        ("bp", "bp-smooth")
+    let main = if given_linear { "linear" } else { "bp" };
+    // The given model's output stage as the pipeline runs it: the paper front end's moving
+    // average, or a prosody model's neck; trained `bp` gets the moving average.
+    let given_neck = !needs_training && model.is_some_and(|m| m.neck.is_some());
+    let smooth = match (given_linear, given_neck) {
+        (true, true) => "linear-neck",
+        (false, true) => "bp-neck",
+        (true, false) => "linear-smooth",
+        (false, false) => "bp-smooth",
     };
-    let mut names: Vec<&str> = vec![main, smooth];
+    let prosody = cfg.features.front_end == FrontEnd::Prosody;
+    let mut names: Vec<&str> = vec![main];
+    let given_prosody_without_neck = !needs_training && !given_neck && prosody;
+    if !given_prosody_without_neck {
+        names.push(smooth);
+    }
     if needs_training {
         names.extend(["bp-paper", "linear"]);
+        if prosody {
+            names.push("linear-neck");
+        }
     }
     names.extend([
         "random",
@@ -311,13 +338,7 @@ pub fn evaluate(
             t.mode = mode;
             let tr = train(train_clips, &t, &mut |_| {})
                 .map_err(|error| EvalError::Train { fold: f + 1, error })?;
-            Ok(Model::from_trained(
-                tr,
-                &crate::features::FeatureConfig::default(),
-                "",
-                "nod eval",
-                t,
-            ))
+            Ok(Model::from_trained(tr, &cfg.features, "", "nod eval", t))
         };
         let bp = if needs_training {
             trained(Mode::EarlyStopping)?
@@ -331,6 +352,10 @@ pub fn evaluate(
         } else {
             (None, None)
         };
+        let linear_neck = linear
+            .clone()
+            .filter(|_| prosody)
+            .map(|m| m.with_neck(Some(cfg.neck)));
         for clip in test_clips {
             let reference = Reference::new(
                 &clip.angles,
@@ -346,6 +371,10 @@ pub fn evaluate(
                 let predict = |seed: u64| -> Option<Vec<Angles>> {
                     Some(match r.name.as_str() {
                         n if n == main => bp_pred.clone(),
+                        "linear-neck" if needs_training => {
+                            linear_neck.as_ref()?.predict_smoothed(&clip.features)
+                        }
+                        n if n == smooth && given_neck => bp.predict_smoothed(&clip.features),
                         n if n == smooth => crate::model::file::moving_average(
                             &bp_pred,
                             crate::model::file::OUTPUT_SMOOTHING_FRAMES,

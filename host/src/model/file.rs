@@ -7,6 +7,7 @@
 //! finiteness, ranges, with checked arithmetic) before a model is used.
 
 use super::mlp::{Mlp, Shape};
+use super::neck::{Neck, NeckConfig};
 use super::train::{Mode, Normalisation, TrainConfig, Trained};
 use crate::corpus::Angles;
 use crate::features::{FEATURE_DIM, FeatureConfig, FrontEnd};
@@ -107,6 +108,9 @@ struct FileV2 {
     _checksum_crc64: String,
     training: Provenance,
     evaluation: Option<serde_json::Value>,
+    /// Absent in files without a neck (the paper's network), so their checksums still hold.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    neck: Option<NeckConfig>,
 }
 
 /// A trained model, ready to predict.
@@ -122,6 +126,8 @@ pub struct Model {
     pub training: Provenance,
     /// Evaluation figures recorded with it.
     pub evaluation: Option<serde_json::Value>,
+    /// The neck its output goes through ([`super::neck`]; prosody front ends only).
+    pub neck: Option<NeckConfig>,
 }
 
 /// A model file that cannot be used, and why.
@@ -206,7 +212,15 @@ impl Model {
                 best_epoch: t.best_epoch,
             },
             evaluation: None,
+            neck: None,
         }
+    }
+
+    /// The model with its output going through `neck` (a prosody front end's speech activity
+    /// drives the neck's gate, so a model on the paper's features cannot have one).
+    pub fn with_neck(mut self, neck: Option<NeckConfig>) -> Self {
+        self.neck = neck.filter(|_| self.features.front_end == FrontEnd::Prosody);
+        self
     }
 
     /// Predicted head angles (degrees, pitch/yaw/roll) for each feature frame.
@@ -241,13 +255,22 @@ impl Model {
     /// The prediction under the model stage's output smoothing: for the paper's features, a
     /// centred moving average of [`OUTPUT_SMOOTHING_FRAMES`] (±100 ms of look-ahead). The
     /// frame-wise network jitters from frame to frame, far faster than a head moves; left in,
-    /// the servo limits would have to absorb it, lagging the motion. The prosody filter bank is
-    /// smooth by construction and its lookahead already spent, so its output is left as is.
+    /// the servo limits would have to absorb it, lagging the motion. The prosody filter bank's
+    /// lookahead is already spent, so its output goes through the model's causal neck, if it
+    /// has one.
     pub fn predict_smoothed(&self, features: &[[f32; FEATURE_DIM]]) -> Vec<Angles> {
-        match self.features.front_end {
-            FrontEnd::Paper => moving_average(&self.predict(features), OUTPUT_SMOOTHING_FRAMES),
-            FrontEnd::Prosody => self.predict(features),
+        let raw = self.predict(features);
+        match (self.features.front_end, self.neck) {
+            (FrontEnd::Paper, _) => moving_average(&raw, OUTPUT_SMOOTHING_FRAMES),
+            (FrontEnd::Prosody, Some(neck)) => Neck::apply(neck, self.rest(), &raw, features),
+            (FrontEnd::Prosody, None) => raw,
         }
+    }
+
+    /// The pose the model rests at: its output mean, degrees.
+    pub fn rest(&self) -> Angles {
+        let m = &self.normalisation.output_mean;
+        std::array::from_fn(|k| m[k])
     }
 
     /// Writes the model atomically (a temporary file renamed into place).
@@ -274,6 +297,7 @@ impl Model {
             _checksum_crc64: String::new(),
             training: self.training.clone(),
             evaluation: self.evaluation.clone(),
+            neck: self.neck,
         };
         let text = with_checksum(&file).map_err(|e| io(std::io::Error::other(e)))?;
         crate::files::AtomicFile::write_whole(path, text.as_bytes()).map_err(|e| io(e.error))?;
@@ -406,12 +430,22 @@ impl Model {
         let params: Vec<f64> = file.weights.iter().map(|&w| f64::from(w)).collect();
         let net = Mlp::from_params(shape, &params)
             .ok_or_else(|| invalid("weights do not fit the shape".into()))?;
+        if let Some(neck) = &file.neck {
+            neck.check().map_err(invalid)?;
+            if file.features.front_end != FrontEnd::Prosody {
+                return Err(invalid(
+                    "a neck needs the prosody front end (its speech activity drives the gate)"
+                        .into(),
+                ));
+            }
+        }
         Ok(Self {
             features: file.features,
             normalisation: file.normalisation,
             net,
             training: file.training,
             evaluation: file.evaluation,
+            neck: file.neck,
         })
     }
 }
@@ -501,6 +535,39 @@ mod tests {
             let e = refused(&signed(edit));
             assert!(e.contains(needle), "{needle}: {e}");
         }
+    }
+
+    #[test]
+    fn a_neck_is_kept_checked_and_only_on_a_prosody_front_end() {
+        let default: serde_json::Value =
+            serde_json::from_str(include_str!("../../../assets/model/nod-default.json"))
+                .expect("json");
+        let m = Model::from_json(&default.to_string(), Path::new("d.json")).expect("loads");
+        assert_eq!(m.neck, Some(NeckConfig::DEFAULT));
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("again.json");
+        m.save(&path).expect("save");
+        assert_eq!(Model::load(&path).expect("loads").neck, m.neck);
+        // The neck changes the motion, so the checksum covers it.
+        let mut edited = default.clone();
+        edited["neck"]["pause_gain"] = 1.0.into();
+        assert!(refused(&edited.to_string()).contains("does not match its checksum"));
+        let resigned = |mut v: serde_json::Value| {
+            let sum = content_checksum(&v);
+            v[CHECKSUM_KEY] = sum.into();
+            v.to_string()
+        };
+        let mut wild = default.clone();
+        wild["neck"]["natural_hz"] = 500.0.into();
+        assert!(refused(&resigned(wild)).contains("neck.natural_hz = 500 is outside 0.1..=10 Hz"));
+        let paper_with_neck = signed(|v| {
+            v["neck"] = serde_json::json!({"natural_hz": 3.0, "pause_gain": 0.2});
+        });
+        assert!(refused(&paper_with_neck).contains("a neck needs the prosody front end"));
+        // And a model on the paper's features is never given one.
+        let paper = Model::from_json(&bundled().to_string(), Path::new("p.json")).expect("loads");
+        assert_eq!(paper.neck, None);
+        assert_eq!(paper.with_neck(Some(NeckConfig::DEFAULT)).neck, None);
     }
 
     #[test]

@@ -5,6 +5,7 @@ pub mod bundled;
 pub mod file;
 pub mod fitted;
 pub mod mlp;
+pub mod neck;
 pub mod ridge;
 pub mod scg;
 pub mod train;

@@ -31,9 +31,10 @@ pub enum Mode {
     Ridge,
 }
 
-/// The default ridge penalty: chosen on leave-one-clip-out runs of ../shared/corpus with the
-/// prosody front end (BENCHMARKS.md / README), between 0.025 and 0.075, which scored alike.
-pub const RIDGE_LAMBDA: f64 = 0.05;
+/// The default ridge penalty, chosen with the default neck by `cargo run --release --example
+/// model_search` on half of the corpus's speakers (README "The default model"). It was 0.05,
+/// chosen on leave-one-clip-out, before the corpus had 34 speakers.
+pub const RIDGE_LAMBDA: f64 = 1.0;
 
 /// Training settings.
 #[derive(Debug, Clone, Copy)]

@@ -1,0 +1,198 @@
+//! The neck: how a model's frame-wise output becomes motion a head could make.
+//!
+//! A readout of the voice is right on average and wrong in detail: it wiggles at the syllable
+//! rate, and it keeps moving through pauses because the voice's summaries change there too.
+//! Heads do neither: a neck is a mass on a spring and damper (Sakai et al. 2017 drive an
+//! android's neck with exactly this), and people hold still when they stop talking. So the
+//! model's output goes through two causal stages, per axis, at 100 Hz:
+//!
+//! 1. **speech gate**: the deviation from the model's rest pose (its output mean) is scaled by
+//!    `pause_gain + (1 − pause_gain) · s`, where `s` is the prosody bank's 200 ms average of
+//!    speech activity (feature [`GATE_FEATURE`]): full motion while talking, `pause_gain` of it
+//!    in pauses, with the bank's own 200 ms ease in between;
+//! 2. **spring-damper**: a critically damped second-order low-pass with natural frequency
+//!    `natural_hz` (semi-implicit Euler at 100 Hz, exact enough below 5 Hz): it passes nods
+//!    and turns, removes the jitter, and never overshoots a step.
+//!
+//! Settings and what they were chosen on: README "The default model".
+
+use crate::corpus::Angles;
+use crate::features::FEATURE_DIM;
+use crate::features::prosody::{N_SIGNALS, TIME_CONSTANTS_FRAMES};
+
+/// Feature index of the prosody bank's speech activity averaged over 20 frames (200 ms).
+pub const GATE_FEATURE: usize = 3 * N_SIGNALS + 2;
+const _: () = assert!(TIME_CONSTANTS_FRAMES[3] == 20.0 && GATE_FEATURE < FEATURE_DIM);
+
+/// Seconds per frame.
+const DT_S: f32 = 0.01;
+
+/// Lowest and highest natural frequency a model file may ask for, Hz (below 0.1 Hz the head
+/// would never arrive; above 10 Hz the Euler step is no longer a filter at 100 Hz).
+pub const NATURAL_HZ_RANGE: std::ops::RangeInclusive<f32> = 0.1..=10.0;
+
+/// The neck's settings, stored in the model file.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NeckConfig {
+    /// Natural frequency of the spring-damper, Hz.
+    pub natural_hz: f32,
+    /// Share of the motion kept in pauses (0 = still, 1 = no gate).
+    pub pause_gain: f32,
+}
+
+impl NeckConfig {
+    /// nod's default neck, chosen with `cargo run --release --example model_search` on half
+    /// of the corpus's speakers (README "The default model").
+    pub const DEFAULT: Self = Self {
+        natural_hz: 3.0,
+        pause_gain: 0.2,
+    };
+
+    /// Why the settings cannot be used, if they cannot.
+    pub fn check(&self) -> Result<(), String> {
+        if !NATURAL_HZ_RANGE.contains(&self.natural_hz) {
+            return Err(format!(
+                "neck.natural_hz = {} is outside {}..={} Hz",
+                self.natural_hz,
+                NATURAL_HZ_RANGE.start(),
+                NATURAL_HZ_RANGE.end()
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.pause_gain) {
+            return Err(format!(
+                "neck.pause_gain = {} is outside 0..=1",
+                self.pause_gain
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The neck's state: one frame in, one frame out, no allocation.
+#[derive(Debug, Clone)]
+pub struct Neck {
+    config: NeckConfig,
+    rest: Angles,
+    position: Option<Angles>,
+    velocity: Angles,
+}
+
+impl Neck {
+    /// A neck at rest at `rest` (the model's output mean), starting from the first frame.
+    pub fn new(config: NeckConfig, rest: Angles) -> Self {
+        Self {
+            config,
+            rest,
+            position: None,
+            velocity: [0.0; 3],
+        }
+    }
+
+    /// The next frame: the model's output for it and the frame's features.
+    pub fn step(&mut self, target: Angles, features: &[f32; FEATURE_DIM]) -> Angles {
+        let speech = features[GATE_FEATURE].clamp(0.0, 1.0);
+        let gain = self.config.pause_gain + (1.0 - self.config.pause_gain) * speech;
+        let goal: Angles =
+            std::array::from_fn(|k| self.rest[k] + gain * (target[k] - self.rest[k]));
+        let Some(p) = self.position.as_mut() else {
+            self.position = Some(goal);
+            return goal;
+        };
+        let w = std::f32::consts::TAU * self.config.natural_hz;
+        for k in 0..3 {
+            let accel = w * w * (goal[k] - p[k]) - 2.0 * w * self.velocity[k];
+            self.velocity[k] += accel * DT_S;
+            p[k] += self.velocity[k] * DT_S;
+        }
+        *p
+    }
+
+    /// The neck over a whole prediction.
+    pub fn apply(
+        config: NeckConfig,
+        rest: Angles,
+        targets: &[Angles],
+        features: &[[f32; FEATURE_DIM]],
+    ) -> Vec<Angles> {
+        let mut neck = Self::new(config, rest);
+        targets
+            .iter()
+            .zip(features)
+            .map(|(t, f)| neck.step(*t, f))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn speaking(on: bool) -> [f32; FEATURE_DIM] {
+        let mut f = [0.0; FEATURE_DIM];
+        f[GATE_FEATURE] = if on { 1.0 } else { 0.0 };
+        f
+    }
+
+    #[test]
+    fn a_step_is_followed_without_overshoot_and_settles() {
+        let cfg = NeckConfig {
+            natural_hz: 1.5,
+            pause_gain: 0.2,
+        };
+        let mut neck = Neck::new(cfg, [0.0; 3]);
+        neck.step([0.0; 3], &speaking(true));
+        let path: Vec<f32> = (0..300)
+            .map(|_| neck.step([10.0, 0.0, 0.0], &speaking(true))[0])
+            .collect();
+        assert!(path.windows(2).all(|w| w[1] >= w[0] - 1e-4), "monotonic");
+        assert!(path.iter().all(|&p| p <= 10.0 + 1e-3), "no overshoot");
+        assert!(path[299] > 9.9, "settles: {}", path[299]);
+        // The 10-90 % rise of a critically damped 1.5 Hz neck takes about 0.36 s.
+        let rise = path.iter().position(|&p| p > 9.0).expect("rises")
+            - path.iter().position(|&p| p > 1.0).expect("starts");
+        assert!((25..50).contains(&rise), "{rise} frames");
+    }
+
+    #[test]
+    fn pauses_keep_only_the_pause_gain_of_the_motion() {
+        let cfg = NeckConfig {
+            natural_hz: 5.0,
+            pause_gain: 0.2,
+        };
+        let rest = [1.0, 2.0, 3.0];
+        let target = [11.0, 2.0, -7.0];
+        let settle = |on: bool| {
+            let mut neck = Neck::new(cfg, rest);
+            (0..400).map(|_| neck.step(target, &speaking(on))).last()
+        };
+        let quiet = settle(false).expect("frames");
+        let talk = settle(true).expect("frames");
+        assert!(
+            (quiet[0] - 3.0).abs() < 1e-2 && (quiet[2] - 1.0).abs() < 1e-2,
+            "{quiet:?}"
+        );
+        assert!(
+            (talk[0] - 11.0).abs() < 1e-2 && (talk[2] + 7.0).abs() < 1e-2,
+            "{talk:?}"
+        );
+    }
+
+    #[test]
+    fn settings_outside_their_range_are_refused() {
+        assert!(NeckConfig::DEFAULT.check().is_ok());
+        for (natural_hz, pause_gain) in [
+            (0.0, 0.2),
+            (f32::NAN, 0.2),
+            (50.0, 0.2),
+            (1.0, -0.1),
+            (1.0, 1.5),
+        ] {
+            let c = NeckConfig {
+                natural_hz,
+                pause_gain,
+            };
+            assert!(c.check().is_err(), "{c:?}");
+        }
+    }
+}
