@@ -24,8 +24,8 @@
 //! - `amplitude_ratio` and `velocity_ratio`: the prediction's standard deviation (median over
 //!   axes) and mean 25 Hz angular speed over the real motion's (1 = as lively as the speaker).
 //!
-//! Over clips, every score is averaged arithmetically except the ratios (stillness, onset
-//! alignment, amplitude, velocity), which are averaged geometrically.
+//! Over clips, every score is averaged arithmetically except the amplitude and velocity ratios,
+//! which are averaged geometrically.
 //!
 //! Speech frames: log energy within 35 dB of the clip's 95th percentile, with 50 ms of hangover
 //! either side.
@@ -463,15 +463,11 @@ pub fn score(pred: &[Angles], reference: &Reference<'_>, seed: u64) -> Scores {
     }
 }
 
-/// Scores that are ratios (1 = like the reference): averaged geometrically, since a mean of
-/// ratios is dominated by the clips whose denominator is smallest (a nearly still speaker
-/// makes any moving prediction look many times too lively).
-const RATIOS: [&str; 4] = [
-    "stillness_ratio",
-    "onset_alignment",
-    "amplitude_ratio",
-    "velocity_ratio",
-];
+/// Scores that are ratios of the prediction's liveliness to the speaker's (1 = as lively):
+/// averaged geometrically, since a mean of ratios is dominated by the clips whose denominator
+/// is smallest (a nearly still speaker makes any moving prediction look many times too
+/// lively). The stillness and onset ratios can be 0 on a clip and stay arithmetic.
+const RATIOS: [&str; 2] = ["amplitude_ratio", "velocity_ratio"];
 
 /// The values of score `i` over clips, on the scale they are averaged on (log for ratios, so a
 /// ratio of 0 — a still head — makes the geometric mean 0).
