@@ -163,12 +163,15 @@ fn any_trajectory_is_shaped_inside_the_limits() {
                 .is_finite(),
             "{axis}"
         );
-        // Pitch follows within the 500 ms window despite the NaN rows; yaw and roll are driven
-        // far past their limits (±80° and ±30° square waves, 1e30), so their correlation
-        // peaks on the window's edge: no delay is defined there, and none is reported.
-        assert_eq!(
-            a["delay_ms"].as_f64().is_some(),
-            axis == "pitch",
+        // Pitch follows within the 500 ms window despite the NaN rows. Yaw and roll are driven
+        // far past their limits (±80° and ±30° square waves, 1e30): a delay is reported only
+        // where the correlation peaks inside the window, never its edge (500 ms) or beyond.
+        let delay = a["delay_ms"].as_f64();
+        if axis == "pitch" {
+            assert!(delay.is_some(), "pitch: {}", a["delay_ms"]);
+        }
+        assert!(
+            delay.is_none_or(|d| (0.0..500.0).contains(&d)),
             "{axis}: {}",
             a["delay_ms"]
         );

@@ -43,6 +43,8 @@ pub struct Shaped {
     pub input_faults: usize,
     /// Index of the first setpoint after the input ended (the ease-out follows).
     pub stop_index: usize,
+    /// Index of the first setpoint after the ease-in (where the shaper tracks its input).
+    pub tracking_index: usize,
 }
 
 /// Shapes `traj` from the `present` pose, then eases out to neutral. Work is bounded: a
@@ -74,6 +76,9 @@ pub fn shape(traj: &Trajectory, cfg: &Config, present: Angles) -> Shaped {
         out.setpoints.push(o.setpoint.map(|d| d.0));
         out.at_limit.push(o.at_limit);
         out.input_faults += usize::from(o.input_fault);
+        if o.phase == Phase::EasingIn {
+            out.tracking_index = out.setpoints.len();
+        }
         if !running && (o.phase == Phase::Stopped || t > end + 2.0 * f64::from(cfg.ease_s) + 1.0) {
             break;
         }
@@ -94,7 +99,8 @@ pub struct AxisReport {
     pub peak_acceleration_in: f64,
     /// Peak acceleration of the setpoints, deg/s².
     pub peak_acceleration_out: f64,
-    /// Delay of the setpoints behind the input, ms (cross-correlation peak), if measurable.
+    /// Delay of the setpoints behind the input, ms (cross-correlation peak over the part the
+    /// shaper tracks: after the ease-in, before the ease-out), if measurable.
     pub delay_ms: Option<f64>,
 }
 
@@ -197,6 +203,7 @@ pub fn report(traj: &Trajectory, shaped: &Shaped) -> [AxisReport; 3] {
         .zip(traj.time_s.first())
         .map_or(0.01, |(b, a)| b - a);
     let running = shaped.stop_index.max(1).min(shaped.setpoints.len());
+    let tracking = shaped.tracking_index.min(running);
     std::array::from_fn(|k| {
         let input: Vec<f64> = traj.angles.iter().map(|a| f64::from(a[k])).collect();
         let output: Vec<f64> = shaped.setpoints.iter().map(|a| f64::from(a[k])).collect();
@@ -213,7 +220,9 @@ pub fn report(traj: &Trajectory, shaped: &Shaped) -> [AxisReport; 3] {
             peak_velocity_out: vo,
             peak_acceleration_in: ai,
             peak_acceleration_out: ao,
-            delay_ms: delay_ms(&resampled, &output[..running], dt_out),
+            // The ease-in blends from the present pose by design; on a smooth input it would
+            // dominate the correlation and read as delay.
+            delay_ms: delay_ms(&resampled[tracking..], &output[tracking..running], dt_out),
         }
     })
 }

@@ -74,17 +74,18 @@ impl NeckConfig {
 pub struct Neck {
     config: NeckConfig,
     rest: Angles,
-    position: Option<Angles>,
+    position: Angles,
     velocity: Angles,
 }
 
 impl Neck {
-    /// A neck at rest at `rest` (the model's output mean), starting from the first frame.
+    /// A neck at rest at `rest` (the model's output mean). It starts there, as a head does,
+    /// so the first frames ease out of rest instead of jumping to the model's first output.
     pub fn new(config: NeckConfig, rest: Angles) -> Self {
         Self {
             config,
             rest,
-            position: None,
+            position: rest,
             velocity: [0.0; 3],
         }
     }
@@ -95,11 +96,8 @@ impl Neck {
         let gain = self.config.pause_gain + (1.0 - self.config.pause_gain) * speech;
         let goal: Angles =
             std::array::from_fn(|k| self.rest[k] + gain * (target[k] - self.rest[k]));
-        let Some(p) = self.position.as_mut() else {
-            self.position = Some(goal);
-            return goal;
-        };
         let w = std::f32::consts::TAU * self.config.natural_hz;
+        let p = &mut self.position;
         for k in 0..3 {
             let accel = w * w * (goal[k] - p[k]) - 2.0 * w * self.velocity[k];
             self.velocity[k] += accel * DT_S;
@@ -141,7 +139,6 @@ mod tests {
             pause_gain: 0.2,
         };
         let mut neck = Neck::new(cfg, [0.0; 3]);
-        neck.step([0.0; 3], &speaking(true));
         let path: Vec<f32> = (0..300)
             .map(|_| neck.step([10.0, 0.0, 0.0], &speaking(true))[0])
             .collect();
@@ -152,6 +149,15 @@ mod tests {
         let rise = path.iter().position(|&p| p > 9.0).expect("rises")
             - path.iter().position(|&p| p > 1.0).expect("starts");
         assert!((25..50).contains(&rise), "{rise} frames");
+    }
+
+    #[test]
+    fn it_starts_at_rest_whatever_the_first_output() {
+        let mut neck = Neck::new(NeckConfig::DEFAULT, [1.0, 2.0, 3.0]);
+        let first = neck.step([20.0, -20.0, 10.0], &speaking(true));
+        for k in 0..3 {
+            assert!((first[k] - [1.0, 2.0, 3.0][k]).abs() < 1.0, "{first:?}");
+        }
     }
 
     #[test]
