@@ -74,18 +74,20 @@ impl NeckConfig {
 pub struct Neck {
     config: NeckConfig,
     rest: Angles,
-    position: Angles,
+    position: Option<Angles>,
     velocity: Angles,
 }
 
 impl Neck {
-    /// A neck at rest at `rest` (the model's output mean). It starts there, as a head does,
-    /// so the first frames ease out of rest instead of jumping to the model's first output.
+    /// A neck whose rest pose is `rest` (the model's output mean). It starts still at its
+    /// first goal: starting at rest would swing it there during the leading silence (a
+    /// readout's output in silence is not its mean), which is motion in a pause; getting the
+    /// head from where it is to the first goal is the shaper's ease-in's job.
     pub fn new(config: NeckConfig, rest: Angles) -> Self {
         Self {
             config,
             rest,
-            position: rest,
+            position: None,
             velocity: [0.0; 3],
         }
     }
@@ -96,8 +98,11 @@ impl Neck {
         let gain = self.config.pause_gain + (1.0 - self.config.pause_gain) * speech;
         let goal: Angles =
             std::array::from_fn(|k| self.rest[k] + gain * (target[k] - self.rest[k]));
+        let Some(p) = self.position.as_mut() else {
+            self.position = Some(goal);
+            return goal;
+        };
         let w = std::f32::consts::TAU * self.config.natural_hz;
-        let p = &mut self.position;
         for k in 0..3 {
             let accel = w * w * (goal[k] - p[k]) - 2.0 * w * self.velocity[k];
             self.velocity[k] += accel * DT_S;
@@ -139,6 +144,7 @@ mod tests {
             pause_gain: 0.2,
         };
         let mut neck = Neck::new(cfg, [0.0; 3]);
+        neck.step([0.0; 3], &speaking(true));
         let path: Vec<f32> = (0..300)
             .map(|_| neck.step([10.0, 0.0, 0.0], &speaking(true))[0])
             .collect();
@@ -152,12 +158,11 @@ mod tests {
     }
 
     #[test]
-    fn it_starts_at_rest_whatever_the_first_output() {
+    fn it_starts_still_at_its_first_goal() {
         let mut neck = Neck::new(NeckConfig::DEFAULT, [1.0, 2.0, 3.0]);
         let first = neck.step([20.0, -20.0, 10.0], &speaking(true));
-        for k in 0..3 {
-            assert!((first[k] - [1.0, 2.0, 3.0][k]).abs() < 1.0, "{first:?}");
-        }
+        assert_eq!(first, [20.0, -20.0, 10.0]);
+        assert_eq!(neck.step([20.0, -20.0, 10.0], &speaking(true)), first);
     }
 
     #[test]
