@@ -21,12 +21,14 @@ use nod::model::neck::NeckConfig;
 use nod::model::train::TrainConfig;
 
 const LAMBDAS: [f64; 4] = [0.05, 1.0, 10.0, 100.0];
-const NECKS: [Option<(f32, f32)>; 6] = [
+const NECKS: [Option<(f32, f32)>; 8] = [
     None,
     Some((1.0, 0.2)),
     Some((1.5, 0.2)),
     Some((2.0, 0.2)),
     Some((3.0, 0.2)),
+    Some((4.0, 0.2)),
+    Some((6.0, 0.2)),
     Some((1.5, 0.5)),
 ];
 
