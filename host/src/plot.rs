@@ -58,6 +58,8 @@ pub struct Panel<'a> {
     pub series: Vec<Series<'a>>,
     /// Horizontal lines (e.g. angle limits).
     pub limits: Vec<f32>,
+    /// Shaded time spans behind the lines: start and end (seconds) and colour.
+    pub spans: Vec<(f64, f64, RGBColor)>,
 }
 
 fn draw_err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
@@ -113,6 +115,14 @@ pub fn panels(
             .label_style(("sans-serif", 14))
             .draw()
             .map_err(|e| err(e.to_string()))?;
+        for &(a, b, color) in &panel.spans {
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(a, lo), (b, hi)],
+                    color.mix(0.25).filled(),
+                )))
+                .map_err(|e| err(e.to_string()))?;
+        }
         for limit in &panel.limits {
             chart
                 .draw_series(LineSeries::new(

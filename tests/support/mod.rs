@@ -1,6 +1,7 @@
 //! Helpers shared by nod's integration tests.
 #![allow(dead_code)]
 
+pub mod corpus;
 pub mod head;
 
 use std::path::{Path, PathBuf};

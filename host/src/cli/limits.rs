@@ -125,6 +125,7 @@ pub fn run(args: &Args) -> Result<()> {
                     },
                 ],
                 limits: vec![cfg.joints[k].min.0, cfg.joints[k].max.0],
+                spans: vec![],
             })
             .collect();
         panels(

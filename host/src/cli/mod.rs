@@ -6,6 +6,7 @@ mod eval;
 mod feature_set;
 mod features;
 mod jog;
+mod labels;
 mod limits;
 mod listen;
 mod output;
@@ -40,6 +41,8 @@ enum Command {
     Predict(predict::Args),
     /// The paper's evaluation table for every method, on a corpus.
     Eval(eval::Args),
+    /// Cut a corpus's head motion into units and class them (hand4, hand6, kmeans8).
+    Labels(labels::Args),
     /// Write or check robot.toml.
     #[command(subcommand)]
     Config(config::Command),
@@ -81,6 +84,7 @@ pub fn run() -> ExitCode {
         Command::Train(args) => train::run(&args),
         Command::Predict(args) => predict::run(&args),
         Command::Eval(args) => eval::run(&args),
+        Command::Labels(args) => labels::run(&args),
         Command::Config(cmd) => config::run(&cmd),
         Command::Limits(args) => limits::run(&args),
         Command::Speak(args) => speak::run_cmd(&args),

@@ -56,6 +56,7 @@ pub fn draw(r: &Report, dir: &Path) -> Result<()> {
                 )
                 .collect(),
                 limits: vec![],
+                spans: vec![],
             })
             .collect();
         panels(
