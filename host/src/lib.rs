@@ -10,6 +10,7 @@ pub mod csvfile;
 pub mod eval;
 pub mod features;
 pub mod files;
+pub mod hmm;
 pub mod labels;
 pub mod live;
 pub mod model;
