@@ -266,9 +266,33 @@ fn train_predict_and_eval_end_to_end() {
         "random",
         "still",
         "wobbler",
+        "hmm-hand4",
+        "hmm-hand4-true",
+        "hmm-hand6",
+        "hmm-hand6-true",
+        "hmm-kmeans8",
+        "hmm-kmeans8-true",
     ] {
         assert!(names.contains(&want), "{names:?}");
     }
+    // The paper's HMM systems report their class recognition beside the table.
+    for scheme in ["hand4", "hand6", "kmeans8"] {
+        let rec = &v["recognition"][scheme];
+        assert!(
+            rec["units"].as_u64().is_some_and(|n| n > 0),
+            "{scheme}: {rec}"
+        );
+        assert!(
+            rec["unit_rate"]
+                .as_f64()
+                .is_some_and(|r| (0.0..=1.0).contains(&r)),
+            "{scheme}: {rec}"
+        );
+    }
+    assert!(
+        table.contains("HMM class recognition on the test clips"),
+        "{table}"
+    );
     for m in v["methods"].as_array().expect("methods") {
         for key in [
             "mse",

@@ -7,6 +7,7 @@
 pub mod baselines;
 pub mod cca;
 pub mod frechet;
+pub mod hmm_rows;
 pub mod kinematics;
 pub mod metrics;
 pub mod onsets;
@@ -100,6 +101,8 @@ pub struct Report {
     pub methods: Vec<MethodResult>,
     /// Test clips in order, with their real trajectories and validity.
     pub truth: Vec<(String, Vec<Angles>, Vec<bool>)>,
+    /// Class recognition of the HMM rows per scheme, summed over test clips (when trained).
+    pub recognition: Vec<(crate::labels::Scheme, hmm_rows::Recognition)>,
 }
 
 /// Why an evaluation cannot run.
@@ -285,10 +288,15 @@ pub fn evaluate(
     if !given_prosody_without_neck {
         names.push(smooth);
     }
+    let hmm_names = hmm_rows::names();
     if needs_training {
         names.extend(["bp-paper", "linear"]);
         if prosody {
             names.push("linear-neck");
+        }
+        // The paper's HMM systems model its own audio features.
+        if !prosody {
+            names.extend(hmm_names.iter().map(String::as_str));
         }
     }
     names.extend([
@@ -316,6 +324,8 @@ pub fn evaluate(
     let mut windows: std::collections::HashMap<String, Vec<[f64; frechet::DIM]>> =
         Default::default();
     let mut real_windows = Vec::new();
+    let with_hmm = needs_training && !prosody;
+    let mut recognition = vec![hmm_rows::Recognition::default(); hmm_rows::SCHEMES.len()];
     for (f, (train_clips, test_clips)) in folds.iter().enumerate() {
         progress(&format!(
             "fold {}/{}: {} training clips, {} test clips",
@@ -356,6 +366,7 @@ pub fn evaluate(
             .clone()
             .filter(|_| prosody)
             .map(|m| m.with_neck(Some(cfg.neck)));
+        let hmm_fold = with_hmm.then(|| hmm_rows::train_fold(train_clips, cfg.seed, progress));
         for clip in test_clips {
             let reference = Reference::new(
                 &clip.angles,
@@ -367,6 +378,14 @@ pub fn evaluate(
             let n = clip.len();
             let seed = cfg.seed ^ hash(&clip.name);
             let bp_pred = bp.predict(&clip.features);
+            let hmm_preds = match &hmm_fold {
+                Some(fold) => {
+                    let (rows, rec) = hmm_rows::predict(fold, clip);
+                    hmm_rows::add(&mut recognition, &rec);
+                    rows
+                }
+                None => vec![],
+            };
             for (r, div) in results.iter_mut().zip(&mut diversity) {
                 let predict = |seed: u64| -> Option<Vec<Angles>> {
                     Some(match r.name.as_str() {
@@ -386,6 +405,9 @@ pub fn evaluate(
                         "random-smooth-1s" => baselines::random(n, stats.lo, stats.hi, 100, seed),
                         "still" => vec![stats.mean; n],
                         "wobbler" => baselines::wobbler(&clip.audio, n, seed),
+                        n if n.starts_with("hmm-") => {
+                            hmm_preds.iter().find(|(name, _)| name == n)?.1.clone()
+                        }
                         _ => clip.angles.clone(),
                     })
                 };
@@ -436,6 +458,11 @@ pub fn evaluate(
         clips: truth.len(),
         methods: results,
         truth,
+        recognition: if with_hmm {
+            hmm_rows::SCHEMES.iter().copied().zip(recognition).collect()
+        } else {
+            vec![]
+        },
     })
 }
 

@@ -23,7 +23,8 @@ fn scores_json(s: &Scores, se: Option<&Scores>) -> serde_json::Map<String, Value
 }
 
 /// `{"protocol", "clips", "methods": [{"name", "mse", "mse_se", …, "frechet",
-/// "diversity_deg", "per_clip": [...]}, …], "best": {measure: method}}`.
+/// "diversity_deg", "per_clip": [...]}, …], "best": {measure: method},
+/// "recognition": {scheme: {"units", "unit_rate", "frame_rate"}}}`.
 pub fn to_json(r: &Report) -> Value {
     let methods: Vec<Value> = r
         .methods
@@ -52,7 +53,27 @@ pub fn to_json(r: &Report) -> Value {
         .into_iter()
         .map(|(measure, method)| (measure.to_string(), json!(method)))
         .collect();
-    json!({ "protocol": r.protocol, "clips": r.clips, "methods": methods, "best": best })
+    let recognition: serde_json::Map<String, Value> = r
+        .recognition
+        .iter()
+        .map(|(scheme, rec)| {
+            (
+                scheme.name().to_string(),
+                json!({
+                    "units": rec.units,
+                    "unit_rate": num(rec.unit_rate()),
+                    "frame_rate": num(rec.frame_rate()),
+                }),
+            )
+        })
+        .collect();
+    json!({
+        "protocol": r.protocol,
+        "clips": r.clips,
+        "methods": methods,
+        "best": best,
+        "recognition": recognition,
+    })
 }
 
 /// How a measure ranks methods.
@@ -88,7 +109,8 @@ fn value(m: &MethodResult, measure: &str) -> Option<f64> {
     .filter(|v| v.is_finite())
 }
 
-/// For each measure, the method (other than the real motion) that does best on it.
+/// For each measure, the method that does best on it, among those that see only the audio:
+/// not the real motion, nor the HMM rows given the true classes (`-true`, an upper bound).
 pub fn best_per_measure(r: &Report) -> Vec<(&'static str, String)> {
     let real = r.methods.iter().find(|m| m.name == "real");
     MEASURES
@@ -105,7 +127,7 @@ pub fn best_per_measure(r: &Report) -> Vec<(&'static str, String)> {
             };
             r.methods
                 .iter()
-                .filter(|m| m.name != "real")
+                .filter(|m| m.name != "real" && !m.name.ends_with("-true"))
                 .filter_map(|m| Some((cost(m)?, m)))
                 .min_by(|a, b| a.0.total_cmp(&b.0))
                 .map(|(_, m)| (*measure, m.name.clone()))
@@ -208,5 +230,22 @@ pub fn to_table(r: &Report) -> String {
     wins.sort_by_key(|w| std::cmp::Reverse(w.1));
     let list: Vec<String> = wins.iter().map(|(m, n)| format!("{m} {n}")).collect();
     out += &format!("wins of {}: {}\n", best.len(), list.join(", "));
+    if !r.recognition.is_empty() {
+        out += "\nHMM class recognition on the test clips (units / frames; the paper's units)\n";
+        for (scheme, rec) in &r.recognition {
+            let paper = super::hmm_rows::PAPER_RATES
+                .iter()
+                .find(|(s, _)| s == scheme)
+                .map_or(String::new(), |(_, p)| format!("{:.1} %", 100.0 * p));
+            let pct = |v: Option<f64>| v.map_or("—".into(), |x| format!("{:.1} %", 100.0 * x));
+            out += &format!(
+                "  {:<8} {} / {} of {} units; paper {paper}\n",
+                scheme.name(),
+                pct(rec.unit_rate()),
+                pct(rec.frame_rate()),
+                rec.units
+            );
+        }
+    }
     out
 }

@@ -8,6 +8,7 @@
 //! (the head stream, when recognising from audio) drops out of the likelihood.
 
 pub mod mlpg;
+pub mod system;
 
 /// A model: initial and transition probabilities, one diagonal Gaussian per state.
 #[derive(Debug, Clone, PartialEq)]

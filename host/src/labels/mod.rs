@@ -7,7 +7,7 @@ pub mod kmeans;
 pub mod rules;
 pub mod segment;
 
-use crate::corpus::{Angles, Corpus};
+use crate::corpus::{Angles, Clip, Corpus};
 use crate::eval::kinematics::STEP;
 use crate::features::frame_time_s;
 
@@ -92,11 +92,56 @@ fn unit(clip: &str, span: segment::Span, class: &str) -> Unit {
 
 /// Labels every clip of `corpus` under `scheme` (`seed`: the k-means++ seeding).
 pub fn label(corpus: &Corpus, scheme: Scheme, seed: u64) -> Result<Labelling, LabelError> {
-    let mut units = Vec::new();
+    let clips: Vec<&Clip> = corpus.clips.iter().collect();
+    label_clips(&clips, scheme, seed)
+}
+
+/// Labels `clips` under `scheme`; k-means is fitted on these clips.
+pub fn label_clips(clips: &[&Clip], scheme: Scheme, seed: u64) -> Result<Labelling, LabelError> {
     let mut centroids = Vec::new();
-    match scheme {
-        Scheme::Hand4 | Scheme::Hand6 => {
-            for c in &corpus.clips {
+    if scheme == Scheme::Kmeans8 {
+        let poses: Vec<[f64; 3]> = clips
+            .iter()
+            .flat_map(|c| samples(&c.angles, &c.valid).map(|(_, p)| p))
+            .collect();
+        let init = kmeans::seed_plus_plus(&poses, KMEANS_CLASSES, seed);
+        if init.len() < KMEANS_CLASSES {
+            return Err(if poses.is_empty() {
+                LabelError::NoMotion
+            } else {
+                LabelError::TooFewPoses(init.len())
+            });
+        }
+        let (mut c, _) = kmeans::lloyd(&poses, &init);
+        // Named in a fixed order (by pitch, then yaw), whatever the seeding found first.
+        c.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+        centroids = c;
+    }
+    let classes = match scheme {
+        Scheme::Hand4 => rules::HAND4.iter().map(|s| s.to_string()).collect(),
+        Scheme::Hand6 => rules::HAND6.iter().map(|s| s.to_string()).collect(),
+        Scheme::Kmeans8 => (1..=KMEANS_CLASSES).map(|i| format!("k{i}")).collect(),
+    };
+    let mut l = Labelling {
+        scheme,
+        units: vec![],
+        classes,
+        centroids,
+    };
+    l.units = units_of(clips, &l);
+    if l.units.is_empty() {
+        return Err(LabelError::NoMotion);
+    }
+    Ok(l)
+}
+
+/// The units of `clips` under an existing labelling's scheme (and its k-means centroids): how
+/// test clips are labelled with what was fitted on training clips.
+pub fn units_of(clips: &[&Clip], fitted: &Labelling) -> Vec<Unit> {
+    let mut units = Vec::new();
+    for c in clips {
+        match fitted.scheme {
+            Scheme::Hand4 | Scheme::Hand6 => {
                 let mut pitch: Vec<f64> = c
                     .angles
                     .iter()
@@ -108,53 +153,21 @@ pub fn label(corpus: &Corpus, scheme: Scheme, seed: u64) -> Result<Labelling, La
                 let median = pitch.get(pitch.len() / 2).copied().unwrap_or(0.0);
                 for span in segment::segment(&c.angles, &c.valid) {
                     let x = &c.angles[span.start..span.end];
-                    let class = match scheme {
+                    let class = match fitted.scheme {
                         Scheme::Hand4 => rules::hand4(x),
                         _ => rules::hand6(x, median),
                     };
                     units.push(unit(&c.name, span, class));
                 }
             }
-        }
-        Scheme::Kmeans8 => {
-            let poses: Vec<[f64; 3]> = corpus
-                .clips
-                .iter()
-                .flat_map(|c| samples(&c.angles, &c.valid).map(|(_, p)| p))
-                .collect();
-            let init = kmeans::seed_plus_plus(&poses, KMEANS_CLASSES, seed);
-            if init.len() < KMEANS_CLASSES {
-                return Err(if poses.is_empty() {
-                    LabelError::NoMotion
-                } else {
-                    LabelError::TooFewPoses(init.len())
-                });
-            }
-            let (mut c, _) = kmeans::lloyd(&poses, &init);
-            // Named in a fixed order (by pitch, then yaw), whatever the seeding found first.
-            c.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-            for clip in &corpus.clips {
-                for (span, class) in pose_runs(&clip.angles, &clip.valid, &c) {
-                    units.push(unit(&clip.name, span, &format!("k{}", class + 1)));
+            Scheme::Kmeans8 => {
+                for (span, class) in pose_runs(&c.angles, &c.valid, &fitted.centroids) {
+                    units.push(unit(&c.name, span, &format!("k{}", class + 1)));
                 }
             }
-            centroids = c;
         }
     }
-    if units.is_empty() {
-        return Err(LabelError::NoMotion);
-    }
-    let classes = match scheme {
-        Scheme::Hand4 => rules::HAND4.iter().map(|s| s.to_string()).collect(),
-        Scheme::Hand6 => rules::HAND6.iter().map(|s| s.to_string()).collect(),
-        Scheme::Kmeans8 => (1..=KMEANS_CLASSES).map(|i| format!("k{i}")).collect(),
-    };
-    Ok(Labelling {
-        scheme,
-        units,
-        classes,
-        centroids,
-    })
+    units
 }
 
 /// The valid 25 Hz samples of a clip: (frame, pose).
