@@ -7,12 +7,9 @@ mod support;
 use nod::hmm::mlpg::{FrameGaussian, generate};
 use nod::hmm::{Ending, Hmm};
 use serde_json::Value;
-use support::root;
 
 fn fixture() -> Value {
-    let text =
-        std::fs::read_to_string(root().join("tests/fixtures/hmm/hmm_cases.json")).expect("fixture");
-    serde_json::from_str(&text).expect("json")
+    support::fixture_json("tests/fixtures/hmm/hmm_cases.json")
 }
 
 fn vec1(v: &Value) -> Vec<f64> {

@@ -6,7 +6,7 @@ mod support;
 use nod::labels::kmeans::lloyd;
 use std::path::Path;
 use support::corpus::synthetic_corpus;
-use support::{nod, root};
+use support::{fixture_json, nod, rows3};
 
 fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
@@ -14,16 +14,8 @@ fn s(p: &Path) -> &str {
 
 #[test]
 fn kmeans_matches_scikit_learn_from_the_same_start() {
-    let text = std::fs::read_to_string(root().join("tests/fixtures/labels/kmeans_cases.json"))
-        .expect("fixture");
-    let v: serde_json::Value = serde_json::from_str(&text).expect("json");
-    let rows = |x: &serde_json::Value| -> Vec<[f64; 3]> {
-        x.as_array()
-            .expect("rows")
-            .iter()
-            .map(|r| std::array::from_fn(|k| r[k].as_f64().expect("number")))
-            .collect()
-    };
+    let v = fixture_json("tests/fixtures/labels/kmeans_cases.json");
+    let rows = rows3;
     let (centers, labels) = lloyd(&rows(&v["points"]), &rows(&v["init"]));
     let want: Vec<usize> = v["labels"]
         .as_array()

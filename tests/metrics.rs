@@ -15,9 +15,7 @@ use serde_json::Value;
 use support::root;
 
 fn fixture() -> Value {
-    let text = std::fs::read_to_string(root().join("tests/fixtures/motion/motion_cases.json"))
-        .expect("fixture");
-    serde_json::from_str(&text).expect("json")
+    support::fixture_json("tests/fixtures/motion/motion_cases.json")
 }
 
 fn numbers(v: &Value) -> Vec<f64> {

@@ -35,16 +35,8 @@ fn run_err(args: &[&str]) -> String {
 
 #[test]
 fn cca_matches_numpy_and_scikit_learn() {
-    let text =
-        std::fs::read_to_string(root().join("tests/fixtures/cca/cca_cases.json")).expect("fixture");
-    let v: serde_json::Value = serde_json::from_str(&text).expect("json");
-    let rows = |x: &serde_json::Value| -> Vec<[f64; 3]> {
-        x.as_array()
-            .expect("rows")
-            .iter()
-            .map(|r| std::array::from_fn(|k| r[k].as_f64().expect("number")))
-            .collect()
-    };
+    let v = support::fixture_json("tests/fixtures/cca/cca_cases.json");
+    let rows = support::rows3;
     let cases = v["cases"].as_array().expect("cases");
     assert_eq!(cases.len(), 5);
     for c in cases {

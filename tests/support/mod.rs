@@ -92,3 +92,18 @@ pub fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
         .collect();
     (header, rows)
 }
+
+/// A committed JSON fixture, by its path from the workspace root.
+pub fn fixture_json(path: &str) -> serde_json::Value {
+    let text = std::fs::read_to_string(root().join(path)).expect("fixture");
+    serde_json::from_str(&text).expect("fixture json")
+}
+
+/// A JSON array of 3-number rows.
+pub fn rows3(x: &serde_json::Value) -> Vec<[f64; 3]> {
+    x.as_array()
+        .expect("rows")
+        .iter()
+        .map(|r| std::array::from_fn(|k| r[k].as_f64().expect("number")))
+        .collect()
+}
