@@ -3,8 +3,9 @@
 //! ([`crate::hmm::system`]), and each test clip's head motion is generated from the class
 //! sequence recognised from its audio (`hmm-<scheme>`) or from its reference classes with
 //! durations by forced alignment on the audio (`hmm-<scheme>-true`, the upper bound the paper
-//! reports). Recognition rates: the share of reference units whose frames are mostly recognised
-//! as their class, and the share of frames recognised as their unit's class.
+//! reports). The insertion penalty is chosen per scheme and fold on training clips
+//! ([`INSERTION_PENALTIES`]). Recognition rates: the share of reference units whose frames are
+//! mostly recognised as their class, and the share of frames recognised as their unit's class.
 
 use crate::corpus::{Angles, Clip};
 use crate::hmm::system::{self, System, TrainingUnit};
@@ -95,7 +96,10 @@ pub fn train_fold(train: &[&Clip], seed: u64, progress: &mut dyn FnMut(&str)) ->
                 })
                 .collect();
             match system::train(&units, &l.classes) {
-                Ok(s) => Some((l, s)),
+                Ok(mut s) => {
+                    tune_insertion(&mut s, &l, train, &obs);
+                    Some((l, s))
+                }
                 Err(e) => {
                     progress(&format!("hmm-{}: {e}", scheme.name()));
                     None
@@ -104,6 +108,46 @@ pub fn train_fold(train: &[&Clip], seed: u64, progress: &mut dyn FnMut(&str)) ->
         })
         .collect();
     Fold { systems }
+}
+
+/// Insertion penalties tried, log units per class entry.
+pub const INSERTION_PENALTIES: [f64; 5] = [-20.0, -10.0, -5.0, 0.0, 5.0];
+
+/// Chooses the insertion penalty with the best unit recognition on every fourth training clip
+/// (training clips only: the test clips never choose it).
+fn tune_insertion(sys: &mut System, l: &Labelling, train: &[&Clip], obs: &[Vec<Vec<f64>>]) {
+    let mut best = (f64::MIN, 0.0);
+    for &p in &INSERTION_PENALTIES {
+        sys.insertion_log = p;
+        let mut r = Recognition::default();
+        for (i, clip) in train.iter().enumerate().step_by(4) {
+            let path = sys.recognise(&obs[i]);
+            r.add(&count(sys, &path, &labels::units_of(&[clip], l)));
+        }
+        let rate = r.unit_rate().unwrap_or(0.0);
+        if rate > best.0 {
+            best = (rate, p);
+        }
+    }
+    sys.insertion_log = best.1;
+}
+
+/// Recognition counts of a recognised path against reference units.
+fn count(sys: &System, path: &[(usize, usize)], reference: &[labels::Unit]) -> Recognition {
+    let mut r = Recognition::default();
+    for u in reference {
+        let (a, b) = (u.span.start, u.span.end.min(path.len()));
+        if a >= b {
+            continue;
+        }
+        let want = sys.classes.iter().position(|c| c == &u.class);
+        let hits = path[a..b].iter().filter(|(c, _)| Some(*c) == want).count();
+        r.units += 1;
+        r.units_correct += usize::from(2 * hits > b - a);
+        r.frames += b - a;
+        r.frames_correct += hits;
+    }
+    r
 }
 
 /// One test clip's predictions per row, and its recognition counts per scheme.
@@ -118,22 +162,15 @@ pub fn predict(fold: &Fold, clip: &Clip) -> (Vec<(String, Vec<Angles>)>, Vec<Rec
         };
         let path = sys.recognise(&obs);
         let reference = labels::units_of(&[clip], l);
-        let mut r = Recognition::default();
+        let r = count(sys, &path, &reference);
         let mut true_path = path.clone();
         for u in &reference {
             let (a, b) = (u.span.start, u.span.end.min(path.len()));
-            if a >= b {
-                continue;
-            }
             let want = sys.classes.iter().position(|c| c == &u.class);
-            let hits = path[a..b].iter().filter(|(c, _)| Some(*c) == want).count();
-            r.units += 1;
-            r.units_correct += usize::from(2 * hits > b - a);
-            r.frames += b - a;
-            r.frames_correct += hits;
             // The true-label path: the unit's class, its states by forced alignment (the
             // recognised path stays where the class has no model or the unit is too short).
-            if let Some(c) = want
+            if a < b
+                && let Some(c) = want
                 && let Some(states) = sys.align(c, &obs[a..b])
             {
                 for (t, s) in states.into_iter().enumerate() {
