@@ -70,13 +70,17 @@ fn main() {
     speakers.dedup();
     // scores[lambda][neck][half]
     let mut scores = vec![vec![[Vec::new(), Vec::new()]; NECKS.len()]; LAMBDAS.len()];
+    // Onsets and the real motion's kinematics once per clip, not once per setting.
+    let references: Vec<Reference<'_>> = corpus
+        .clips
+        .iter()
+        .map(|c| Reference::new(&c.angles, &c.valid, &c.log_energy, &c.audio, [1.0; 3]))
+        .collect();
     let real: Vec<Scores> = corpus
         .clips
         .iter()
-        .map(|c| {
-            let r = Reference::new(&c.angles, &c.valid, &c.log_energy, &c.audio, [1.0; 3]);
-            score(&c.angles, &r, 1)
-        })
+        .zip(&references)
+        .map(|(c, r)| score(&c.angles, r, 1))
         .collect();
     for (i, who) in speakers.iter().enumerate() {
         let train: Vec<&Clip> = corpus.clips.iter().filter(|c| c.speaker != *who).collect();
@@ -90,16 +94,11 @@ fn main() {
                         natural_hz,
                         pause_gain,
                     }));
-                for test in corpus.clips.iter().filter(|c| c.speaker == *who) {
-                    let r = Reference::new(
-                        &test.angles,
-                        &test.valid,
-                        &test.log_energy,
-                        &test.audio,
-                        [1.0; 3],
-                    );
-                    let s = score(&m.predict_smoothed(&test.features), &r, 1);
-                    scores[l][k][i % 2].push(s);
+                for (test, r) in corpus.clips.iter().zip(&references) {
+                    if test.speaker == *who {
+                        let s = score(&m.predict_smoothed(&test.features), r, 1);
+                        scores[l][k][i % 2].push(s);
+                    }
                 }
             }
         }
