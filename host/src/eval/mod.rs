@@ -102,7 +102,7 @@ pub struct Report {
     /// Test clips in order, with their real trajectories and validity.
     pub truth: Vec<(String, Vec<Angles>, Vec<bool>)>,
     /// Class recognition of the HMM rows per scheme, summed over test clips (when trained).
-    pub recognition: Vec<(crate::labels::Scheme, hmm_rows::Recognition)>,
+    pub recognition: Vec<(crate::labels::Scheme, crate::hmm::corpus::Recognition)>,
 }
 
 /// Why an evaluation cannot run.
@@ -325,7 +325,7 @@ pub fn evaluate(
         Default::default();
     let mut real_windows = Vec::new();
     let with_hmm = needs_training && !prosody;
-    let mut recognition = vec![hmm_rows::Recognition::default(); hmm_rows::SCHEMES.len()];
+    let mut recognition = vec![crate::hmm::corpus::Recognition::default(); hmm_rows::SCHEMES.len()];
     for (f, (train_clips, test_clips)) in folds.iter().enumerate() {
         progress(&format!(
             "fold {}/{}: {} training clips, {} test clips",

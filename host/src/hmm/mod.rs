@@ -7,6 +7,8 @@
 //! per state over the concatenated dimensions with a weight per dimension: a stream weighted 0
 //! (the head stream, when recognising from audio) drops out of the likelihood.
 
+pub mod corpus;
+pub mod embedded;
 pub mod mlpg;
 pub mod system;
 
@@ -60,6 +62,93 @@ pub struct Stats {
     obs2: Vec<Vec<f64>>,
 }
 
+/// A model's weighted log-densities with their per-state constants worked out once (the
+/// logarithms of the variances dominated decoding and training before).
+pub(crate) struct Densities {
+    /// Per state, Σ_d −½ w_d ln(2π v_d).
+    norm: Vec<f64>,
+    /// Per state and dimension, −½ w_d / v_d (0 for a dimension weighted 0).
+    scale: Vec<Vec<f64>>,
+    means: Vec<Vec<f64>>,
+}
+
+impl Densities {
+    /// `model`'s densities, each dimension weighted by `weights` (all 1 if empty).
+    pub(crate) fn new(model: &Hmm, weights: &[f64]) -> Self {
+        let w = |d: usize| weights.get(d).copied().unwrap_or(1.0);
+        let (norm, scale) = (model.vars.iter())
+            .map(|v| {
+                let norm: f64 = (0..v.len())
+                    .filter(|&d| w(d) != 0.0)
+                    .map(|d| -0.5 * w(d) * (std::f64::consts::TAU * v[d]).ln())
+                    .sum();
+                let scale = (0..v.len())
+                    .map(|d| if w(d) == 0.0 { 0.0 } else { -0.5 * w(d) / v[d] })
+                    .collect();
+                (norm, scale)
+            })
+            .unzip();
+        Self {
+            norm,
+            scale,
+            means: model.means.clone(),
+        }
+    }
+
+    /// Log-density of `x` in state `s`.
+    pub(crate) fn log_density(&self, s: usize, x: &[f64]) -> f64 {
+        let (m, k) = (&self.means[s], &self.scale[s]);
+        self.norm[s]
+            + (0..x.len())
+                .map(|d| k[d] * (x[d] - m[d]) * (x[d] - m[d]))
+                .sum::<f64>()
+    }
+}
+
+impl Stats {
+    /// Adds `other`'s counts (statistics of the same model's shape, e.g. from another thread).
+    pub fn add(&mut self, other: &Stats) {
+        fn add_rows(a: &mut [Vec<f64>], b: &[Vec<f64>]) {
+            for (ra, rb) in a.iter_mut().zip(b) {
+                for (x, y) in ra.iter_mut().zip(rb) {
+                    *x += y;
+                }
+            }
+        }
+        self.log_likelihood += other.log_likelihood;
+        for (a, b) in [
+            (&mut self.start, &other.start),
+            (&mut self.exit, &other.exit),
+            (&mut self.post, &other.post),
+        ] {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+        }
+        add_rows(&mut self.trans, &other.trans);
+        add_rows(&mut self.obs, &other.obs);
+        add_rows(&mut self.obs2, &other.obs2);
+    }
+}
+
+/// `f` over `items` on every core (contiguous shares, results in order): the E steps are
+/// independent per sequence and per class.
+pub fn parallel_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let share = items.len().div_ceil(threads.max(1)).max(1);
+    let f = &f;
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = items
+            .chunks(share)
+            .map(|part| scope.spawn(move || part.iter().map(f).collect::<Vec<R>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    })
+}
+
 impl Hmm {
     /// States.
     pub fn states(&self) -> usize {
@@ -95,25 +184,13 @@ impl Hmm {
 
     /// Log-density of `x` in state `s`, each dimension weighted by `weights` (all 1 if empty).
     pub fn log_emission(&self, s: usize, x: &[f64], weights: &[f64]) -> f64 {
-        let (m, v) = (&self.means[s], &self.vars[s]);
-        (0..x.len())
-            .map(|d| {
-                let w = weights.get(d).copied().unwrap_or(1.0);
-                if w == 0.0 {
-                    return 0.0;
-                }
-                w * -0.5 * ((std::f64::consts::TAU * v[d]).ln() + (x[d] - m[d]).powi(2) / v[d])
-            })
-            .sum()
+        Densities::new(self, weights).log_density(s, x)
     }
 
     fn log_b(&self, xs: &[Vec<f64>], weights: &[f64]) -> Vec<Vec<f64>> {
+        let d = Densities::new(self, weights);
         xs.iter()
-            .map(|x| {
-                (0..self.states())
-                    .map(|s| self.log_emission(s, x, weights))
-                    .collect()
-            })
+            .map(|x| (0..self.states()).map(|s| d.log_density(s, x)).collect())
             .collect()
     }
 

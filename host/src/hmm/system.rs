@@ -15,15 +15,19 @@
 //!   entry weighted by the insertion penalty), the head stream weighted 0.
 //! - Generation: each frame takes its recognised state's head-stream Gaussian; MLPG per angle.
 
+use super::embedded::{self, Chain};
 use super::mlpg::{FrameGaussian, generate as mlpg};
-use super::{Ending, Hmm};
+use super::{Ending, Hmm, Stats, parallel_map};
 use crate::corpus::{Angles, Clip};
 use crate::features::FEATURE_DIM;
+use crate::labels::segment::Span;
 
 /// Emitting states per class model (the paper's 7).
 pub const STATES: usize = 7;
 /// Baum-Welch iterations per class.
 pub const TRAINING_ITERATIONS: usize = 5;
+/// Passes of embedded re-estimation over whole stretches of units (HTK's usual two to four).
+pub const EMBEDDED_ITERATIONS: usize = 3;
 /// Variance floor, as a share of the global variance per dimension.
 pub const VARIANCE_FLOOR: f64 = 0.01;
 /// Dimensions of the head stream.
@@ -76,14 +80,17 @@ pub struct System {
     pub insertion_log: f64,
     /// Units left out for being shorter than the model.
     pub skipped_units: usize,
+    /// Total log-likelihood of the training stretches before each embedded pass.
+    pub embedded_log_likelihood: Vec<f64>,
 }
 
-/// A unit to train on: its observations and its class.
-pub struct TrainingUnit<'a> {
-    /// Observations of the unit's frames.
+/// A clip to train on: its observations and its labelled units (frame spans and classes) in
+/// time order.
+pub struct TrainingClip<'a> {
+    /// Observations of every frame of the clip.
     pub obs: &'a [Vec<f64>],
-    /// Its class.
-    pub class: &'a str,
+    /// Its units.
+    pub units: Vec<(Span, &'a str)>,
 }
 
 /// Why a system could not be trained.
@@ -97,11 +104,24 @@ pub enum SystemError {
     NotFinite(usize),
 }
 
-/// Trains one model per class of `classes` on `units`.
-pub fn train(units: &[TrainingUnit<'_>], classes: &[String]) -> Result<System, SystemError> {
-    let usable: Vec<&TrainingUnit<'_>> = units.iter().filter(|u| u.obs.len() >= STATES).collect();
-    let skipped_units = units.len() - usable.len();
-    let frames: Vec<&Vec<f64>> = usable.iter().flat_map(|u| u.obs.iter()).collect();
+/// Trains one model per class of `classes` on the units of `clips`: each class on its own
+/// units, then all of them together on whole stretches of consecutive units
+/// ([`EMBEDDED_ITERATIONS`] passes of embedded re-estimation).
+pub fn train(clips: &[TrainingClip<'_>], classes: &[String]) -> Result<System, SystemError> {
+    let usable = |c: &TrainingClip<'_>, span: &Span| {
+        span.end <= c.obs.len() && span.end.saturating_sub(span.start) >= STATES
+    };
+    let units: Vec<(&[Vec<f64>], &str)> = clips
+        .iter()
+        .flat_map(|c| {
+            c.units
+                .iter()
+                .filter(|(span, _)| usable(c, span))
+                .map(|(span, class)| (&c.obs[span.start..span.end], *class))
+        })
+        .collect();
+    let skipped_units = clips.iter().map(|c| c.units.len()).sum::<usize>() - units.len();
+    let frames: Vec<&Vec<f64>> = units.iter().flat_map(|u| u.0.iter()).collect();
     if frames.is_empty() {
         return Err(SystemError::NoUnits);
     }
@@ -121,21 +141,16 @@ pub fn train(units: &[TrainingUnit<'_>], classes: &[String]) -> Result<System, S
             (VARIANCE_FLOOR * v).max(1e-9)
         })
         .collect();
-    let mut system = System {
-        classes: vec![],
-        models: vec![],
-        insertion_log: 0.0,
-        skipped_units,
-    };
-    for class in classes {
-        let of: Vec<&[Vec<f64>]> = usable
+    let present: Vec<&String> = classes
+        .iter()
+        .filter(|c| units.iter().any(|u| u.1 == c.as_str()))
+        .collect();
+    let models = parallel_map(&present, |class| {
+        let of: Vec<&[Vec<f64>]> = units
             .iter()
-            .filter(|u| u.class == class)
-            .map(|u| u.obs)
+            .filter(|u| u.1 == class.as_str())
+            .map(|u| u.0)
             .collect();
-        if of.is_empty() {
-            continue;
-        }
         let mut m = segmental_init(&of, &floor);
         for _ in 0..TRAINING_ITERATIONS {
             let mut stats = m.empty_stats();
@@ -144,8 +159,38 @@ pub fn train(units: &[TrainingUnit<'_>], classes: &[String]) -> Result<System, S
             }
             m.update(&stats, &floor, false);
         }
-        system.classes.push(class.clone());
-        system.models.push(m);
+        m
+    });
+    let mut system = System {
+        classes: present.into_iter().cloned().collect(),
+        models,
+        insertion_log: 0.0,
+        skipped_units,
+        embedded_log_likelihood: vec![],
+    };
+    let chains: Vec<Chain<'_>> = clips
+        .iter()
+        .flat_map(|c| system.chains(c, usable))
+        .collect();
+    for _ in 0..EMBEDDED_ITERATIONS {
+        let per_chain = parallel_map(&chains, |chain| {
+            let mut stats: Vec<Stats> = system.models.iter().map(Hmm::empty_stats).collect();
+            let ll = embedded::accumulate(&system.models, chain, &mut stats);
+            (stats, ll)
+        });
+        let mut total: Vec<Stats> = system.models.iter().map(Hmm::empty_stats).collect();
+        let mut ll = 0.0;
+        for (stats, chain_ll) in &per_chain {
+            let Some(chain_ll) = chain_ll else { continue };
+            ll += chain_ll;
+            for (t, s) in total.iter_mut().zip(stats) {
+                t.add(s);
+            }
+        }
+        system.embedded_log_likelihood.push(ll);
+        for (m, s) in system.models.iter_mut().zip(&total) {
+            m.update(s, &floor, false);
+        }
     }
     Ok(system)
 }
@@ -188,6 +233,39 @@ fn audio_only() -> Vec<f64> {
 }
 
 impl System {
+    /// The stretches of consecutive usable units of `clip` (a unit too short for its model, or
+    /// a gap between units, ends a stretch), as chains of this system's models.
+    fn chains<'a>(
+        &self,
+        clip: &TrainingClip<'a>,
+        usable: impl Fn(&TrainingClip<'a>, &Span) -> bool,
+    ) -> Vec<Chain<'a>> {
+        let mut runs: Vec<(Span, Vec<usize>)> = Vec::new();
+        let mut open = false;
+        for (span, class) in &clip.units {
+            let model = (self.classes.iter())
+                .position(|c| c == class)
+                .filter(|_| usable(clip, span));
+            match (model, runs.last_mut()) {
+                (Some(m), Some((run, models))) if open && run.end == span.start => {
+                    run.end = span.end;
+                    models.push(m);
+                }
+                (Some(m), _) => {
+                    runs.push((*span, vec![m]));
+                    open = true;
+                }
+                (None, _) => open = false,
+            }
+        }
+        runs.into_iter()
+            .map(|(s, models)| Chain {
+                obs: &clip.obs[s.start..s.end],
+                models,
+            })
+            .collect()
+    }
+
     /// The loop of class models as one model: state `c * STATES + s`.
     fn class_loop(&self) -> Hmm {
         let k = self.models.len();
@@ -213,6 +291,16 @@ impl System {
             means: self.models.iter().flat_map(|m| m.means.clone()).collect(),
             vars: self.models.iter().flat_map(|m| m.vars.clone()).collect(),
         }
+    }
+
+    /// The class loop over the audio dimensions only (what recognition decodes with), e.g. for
+    /// a peer decoder.
+    pub fn audio_loop(&self) -> Hmm {
+        let mut h = self.class_loop();
+        for row in h.means.iter_mut().chain(h.vars.iter_mut()) {
+            row.truncate(FEATURE_DIM);
+        }
+        h
     }
 
     /// The recognised (class, state) of every frame, from the audio alone.
@@ -278,27 +366,50 @@ mod tests {
             .collect()
     }
 
+    /// Clips of four units each, classes alternating, lengths varying.
+    fn clips() -> Data {
+        (0..5)
+            .map(|c| {
+                let (mut obs, mut units) = (vec![], vec![]);
+                for i in 0..4 {
+                    let up = (c + i) % 2 == 0;
+                    let u = unit(up, 20 + 3 * i + c, (c * 4 + i) as f64);
+                    let span = Span {
+                        start: obs.len(),
+                        end: obs.len() + u.len(),
+                    };
+                    obs.extend(u);
+                    units.push((span, if up { "up" } else { "down" }));
+                }
+                (obs, units)
+            })
+            .collect()
+    }
+
+    type Data = Vec<(Vec<Vec<f64>>, Vec<(Span, &'static str)>)>;
+
+    fn training<'a>(data: &'a Data) -> Vec<TrainingClip<'a>> {
+        data.iter()
+            .map(|(obs, units)| TrainingClip {
+                obs,
+                units: units.clone(),
+            })
+            .collect()
+    }
+
     #[test]
     fn classes_are_recognised_from_audio_and_generate_their_motion() {
-        let units: Vec<(Vec<Vec<f64>>, &str)> = (0..20)
-            .map(|i| {
-                (
-                    unit(i % 2 == 0, 20 + i, i as f64),
-                    if i % 2 == 0 { "up" } else { "down" },
-                )
-            })
-            .collect();
-        let training: Vec<TrainingUnit<'_>> = units
-            .iter()
-            .map(|(o, c)| TrainingUnit { obs: o, class: c })
-            .collect();
+        let data = clips();
         let classes = vec!["up".to_string(), "down".to_string(), "never".to_string()];
-        let sys = train(&training, &classes).expect("train");
+        let sys = train(&training(&data), &classes).expect("train");
         assert_eq!(
             sys.classes,
             ["up", "down"],
             "a class without units is left out"
         );
+        let ll = &sys.embedded_log_likelihood;
+        assert_eq!(ll.len(), EMBEDDED_ITERATIONS);
+        assert!(ll.windows(2).all(|w| w[1] >= w[0] - 1e-6), "{ll:?}");
         // A test sequence: up then down; the head stream is wrong on purpose (weighted 0).
         let mut test = unit(true, 30, 0.3);
         test.extend(unit(false, 30, 0.9));
@@ -314,23 +425,45 @@ mod tests {
         assert!(head[20][0] > head[5][0], "rises in the up class");
         assert!(head[55][0] < head[40][0], "falls in the down class");
         assert!(sys.align(0, &unit(true, 20, 0.0)).is_some());
-        let short: Vec<TrainingUnit<'_>> = units
-            .iter()
-            .map(|(o, c)| TrainingUnit {
-                obs: &o[..3],
-                class: c,
-            })
-            .collect();
+    }
+
+    #[test]
+    fn too_short_units_and_nan_features_are_refused() {
+        let data = clips();
+        let classes = vec!["up".to_string(), "down".to_string()];
+        let mut short = training(&data);
+        for c in &mut short {
+            for (span, _) in &mut c.units {
+                span.end = span.start + STATES - 1;
+            }
+        }
         assert!(matches!(train(&short, &classes), Err(SystemError::NoUnits)));
-        let mut broken = units[0].0.clone();
-        broken[3][5] = f64::NAN;
-        let nan = [TrainingUnit {
-            obs: &broken,
-            class: "up",
-        }];
+        let mut broken = data.clone();
+        broken[0].0[3][5] = f64::NAN;
         assert!(matches!(
-            train(&nan, &classes),
+            train(&training(&broken), &classes),
             Err(SystemError::NotFinite(5))
         ));
+        // One short unit in the middle of a clip is skipped and splits its stretch.
+        let mut one_short = training(&data);
+        one_short[0].units[1].0.end = one_short[0].units[1].0.start + 3;
+        let sys = train(&one_short, &classes).expect("train");
+        assert_eq!(sys.skipped_units, 1);
+    }
+
+    #[test]
+    fn stretches_break_at_gaps_and_unusable_units() {
+        let data = clips();
+        let classes = vec!["up".to_string(), "down".to_string()];
+        let sys = train(&training(&data), &classes).expect("train");
+        let mut clip = training(&data).remove(0);
+        let whole = sys.chains(&clip, |_, _| true);
+        assert_eq!(whole.len(), 1);
+        assert_eq!(whole[0].models.len(), 4);
+        assert_eq!(whole[0].obs.len(), data[0].0.len());
+        clip.units[2].0.start += 2; // a gap before the third unit
+        let split = sys.chains(&clip, |_, s| s.start != clip.units[1].0.start);
+        let lens: Vec<usize> = split.iter().map(|c| c.models.len()).collect();
+        assert_eq!(lens, [1, 2], "unit 2 unusable, then a gap");
     }
 }

@@ -50,7 +50,7 @@ pub const MAX_OUTPUT_DEG: f32 = 180.0;
 pub const MIN_INPUT_STD: f32 = 1e-6;
 
 /// The key of the checksum in a model file.
-const CHECKSUM_KEY: &str = "checksum_crc64";
+pub(crate) const CHECKSUM_KEY: &str = "checksum_crc64";
 
 /// CRC-64/XZ of the file's content without its checksum, as compact JSON with sorted keys
 /// (serde_json's map order), so formatting and key order do not matter, values do.
@@ -150,12 +150,14 @@ pub enum ModelError {
         detail: String,
     },
     /// Another format, or another version of this one.
-    #[error("model {path}: format {found} is not {FORMAT} version {VERSION}")]
+    #[error("model {path}: format {found} is not {expected}")]
     Incompatible {
         /// The file.
         path: PathBuf,
         /// What the file says it is.
         found: String,
+        /// What this build reads there.
+        expected: String,
     },
     /// Fields disagree with each other (sizes, activations, checksum).
     #[error("model {path}: {detail}")]
@@ -169,14 +171,71 @@ pub enum ModelError {
 
 /// The file's text with the checksum of its content added. The content is taken through its
 /// own text first, so the checksum is of the numbers as written (f32 printed shortest), which
-/// is what [`Model::from_json`] reads back.
-fn with_checksum(file: &FileV2) -> Result<String, serde_json::Error> {
+/// is what loading reads back.
+pub(crate) fn with_checksum(file: &impl serde::Serialize) -> Result<String, serde_json::Error> {
     let mut value: serde_json::Value = serde_json::from_str(&serde_json::to_string(file)?)?;
     let sum = content_checksum(&value);
     if let Some(map) = value.as_object_mut() {
         map.insert(CHECKSUM_KEY.into(), sum.into());
     }
     serde_json::to_string_pretty(&value)
+}
+
+/// Reads a model file's text (any kind: the caller looks at its `format`).
+pub(crate) fn read_text(path: &Path) -> Result<String, ModelError> {
+    std::fs::read_to_string(path).map_err(|error| ModelError::Io {
+        path: path.to_path_buf(),
+        error,
+    })
+}
+
+/// Parses model JSON and checks it is `format` at `version`.
+pub(crate) fn parse_envelope(
+    text: &str,
+    path: &Path,
+    format: &str,
+    version: u32,
+) -> Result<serde_json::Value, ModelError> {
+    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| ModelError::Parse {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    })?;
+    let found_format = value
+        .get("format")
+        .and_then(|v| v.as_str())
+        .unwrap_or("(none)");
+    let found_version = value.get("version").and_then(|v| v.as_u64());
+    if found_format != format || found_version != Some(u64::from(version)) {
+        return Err(ModelError::Incompatible {
+            path: path.to_path_buf(),
+            found: format!(
+                "{found_format} version {}",
+                found_version.map_or("(none)".into(), |v| v.to_string())
+            ),
+            expected: format!("{format} version {version}"),
+        });
+    }
+    Ok(value)
+}
+
+/// Whether the content matches its stated checksum (checked after the fields parse, so a
+/// malformed field is reported as such).
+pub(crate) fn verify_checksum(value: &serde_json::Value, path: &Path) -> Result<(), ModelError> {
+    let stated = value
+        .get(CHECKSUM_KEY)
+        .and_then(|v| v.as_str())
+        .unwrap_or("(none)")
+        .to_string();
+    let actual = content_checksum(value);
+    if stated == actual {
+        return Ok(());
+    }
+    Err(ModelError::Invalid {
+        path: path.to_path_buf(),
+        detail: format!(
+            "the content does not match its checksum (damaged or edited): {CHECKSUM_KEY} is {stated}, the content's is {actual}"
+        ),
+    })
 }
 
 /// The first of `values` outside `range` (or not finite), with its index.
@@ -306,54 +365,23 @@ impl Model {
 
     /// Reads and checks a model file.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|error| ModelError::Io {
-            path: path.to_path_buf(),
-            error,
-        })?;
-        Self::from_json(&text, path)
+        Self::from_json(&read_text(path)?, path)
     }
 
     /// Parses and checks model JSON (`path` only names it in errors).
     pub fn from_json(text: &str, path: &Path) -> Result<Self, ModelError> {
         let owned = || path.to_path_buf();
-        let value: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| ModelError::Parse {
-                path: owned(),
-                detail: e.to_string(),
-            })?;
-        let format = value
-            .get("format")
-            .and_then(|v| v.as_str())
-            .unwrap_or("(none)");
-        let version = value.get("version").and_then(|v| v.as_u64());
-        if format != FORMAT || version != Some(u64::from(VERSION)) {
-            return Err(ModelError::Incompatible {
-                path: owned(),
-                found: format!(
-                    "{format} version {}",
-                    version.map_or("(none)".into(), |v| v.to_string())
-                ),
-            });
-        }
-        let stated = value
-            .get(CHECKSUM_KEY)
-            .and_then(|v| v.as_str())
-            .unwrap_or("(none)")
-            .to_string();
-        let actual = content_checksum(&value);
+        let value = parse_envelope(text, path, FORMAT, VERSION)?;
+        let checksum = verify_checksum(&value, path);
         let file: FileV2 = serde_json::from_value(value).map_err(|e| ModelError::Parse {
             path: owned(),
             detail: e.to_string(),
         })?;
+        checksum?;
         let invalid = |detail: String| ModelError::Invalid {
             path: owned(),
             detail,
         };
-        if stated != actual {
-            return Err(invalid(format!(
-                "the content does not match its checksum (damaged or edited): {CHECKSUM_KEY} is {stated}, the content's is {actual}"
-            )));
-        }
         let a = &file.architecture;
         if a.inputs != FEATURE_DIM || a.outputs != 3 || a.hidden > MAX_HIDDEN_UNITS {
             return Err(invalid(format!(
