@@ -88,6 +88,7 @@ fn a_live_audio_hop_does_not_allocate() {
     .expect("model");
     let source = from_reader(std::io::Cursor::new(bytes), 16_000);
     std::thread::sleep(std::time::Duration::from_millis(200));
+    let model = nod::model::Predictor::Network(model);
     let mut live = LiveTargets::new(source, &model, false).expect("pipeline");
     for k in 1..=100 {
         live.at(f64::from(k) * 0.01);

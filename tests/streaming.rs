@@ -211,7 +211,8 @@ fn live_output_follows_the_file_pipeline_through_the_neck() {
     let raw = model.predict(&features);
     let bytes: Vec<u8> = pcm.iter().flat_map(|s| s.to_le_bytes()).collect();
     let source = from_reader(std::io::Cursor::new(bytes), 16_000);
-    let mut live = LiveTargets::new(source, &model, true).expect("pipeline");
+    let predictor = nod::model::Predictor::Network(model.clone());
+    let mut live = LiveTargets::new(source, &predictor, true).expect("pipeline");
     let end = audio.len() as f64 / 16_000.0 + 1.0;
     let mut t = 0.0;
     while t < end && live.stats.predictions.len() < want.len() {

@@ -39,7 +39,8 @@ fn main() {
     let source = from_reader(std::io::Cursor::new(bytes), 16_000);
     // Let the reader thread fill the ring first: the pipeline, not the pipe, is measured.
     std::thread::sleep(std::time::Duration::from_millis(300));
-    let mut live = LiveTargets::new(source, &model, true).expect("pipeline");
+    let predictor = nod::model::Predictor::Network(model.clone());
+    let mut live = LiveTargets::new(source, &predictor, true).expect("pipeline");
     let mut hops = Vec::with_capacity(6000);
     for k in 1..=6000 {
         let t = k as f64 * 0.01;
@@ -74,7 +75,7 @@ fn main() {
     // have arrived.
     let k = 1000u64;
     let release_ms = (stream.release_after_samples(k) as f64 - (160 * k + 200) as f64) / 16.0;
-    let smoothing_ms = (smoothing_frames(&model) as f64 - 1.0) / 2.0 * 10.0;
+    let smoothing_ms = (smoothing_frames(&predictor) as f64 - 1.0) / 2.0 * 10.0;
     let tick_ms = 5.0; // a 100 Hz loop takes a released frame 5 ms later on average
     let hop_ms = percentile(&mut hops, 50.0) / 1000.0;
     // Shaping delay on these very targets, with the default robot.toml (cross-correlation).

@@ -1,14 +1,16 @@
-//! The live pipeline: samples from a [`Source`] → 16 kHz → streaming features → the network,
-//! frame by frame → causal smoothing → targets for the control loop. It runs on the control
-//! thread, never in an audio callback; its buffers are allocated up front.
+//! The live pipeline: samples from a [`Source`] → 16 kHz → streaming features → the model,
+//! frame by frame (the network with causal smoothing, or a trajectory-HMM system through its
+//! fixed-lag decoder, [`crate::hmm::stream`]) → targets for the control loop. It runs on the
+//! control thread, never in an audio callback; its buffers are allocated up front.
 
 use crate::audio::Resampler;
 use crate::audio::capture::Source;
 use crate::bus::control::Targets;
 use crate::features::prosody::SpeechGate;
-use crate::features::{FeatureStream, FrontEnd};
-use crate::model::Model;
+use crate::features::{FEATURE_DIM, FeatureStream, FrontEnd};
+use crate::hmm::stream::{DEFAULT_LAG_FRAMES, StreamDecoder};
 use crate::model::neck::Neck;
+use crate::model::{Model, Predictor};
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
@@ -19,11 +21,92 @@ use std::time::Instant;
 /// runs here as it does on files.
 pub const LIVE_SMOOTHING_FRAMES: usize = 5;
 
-/// Frames of live output smoothing for `model`: 1 (none) on the prosody front end.
-pub fn smoothing_frames(model: &Model) -> usize {
-    match model.features.front_end {
-        FrontEnd::Paper => LIVE_SMOOTHING_FRAMES,
-        FrontEnd::Prosody => 1,
+/// Frames of live output smoothing for `model`: 1 (none) on the prosody front end and for a
+/// trajectory-HMM system (MLPG is smooth by construction).
+pub fn smoothing_frames(model: &Predictor) -> usize {
+    match (model, model.features().front_end) {
+        (Predictor::Network(_), FrontEnd::Paper) => LIVE_SMOOTHING_FRAMES,
+        _ => 1,
+    }
+}
+
+/// Frames between a feature frame and the model's decision on it: the HMM decoder's lag, 0 for
+/// a network.
+pub fn decision_lag_frames(model: &Predictor) -> usize {
+    match model {
+        Predictor::Network(_) => 0,
+        Predictor::Hmm(_) => DEFAULT_LAG_FRAMES,
+    }
+}
+
+/// The model stage, frame by frame.
+enum Engine<'m> {
+    /// The network, its causal moving average and neck.
+    Network {
+        model: &'m Model,
+        hidden: Vec<f32>,
+        history: [[f32; 3]; LIVE_SMOOTHING_FRAMES],
+        filled: usize,
+        width: usize,
+        neck: Option<Neck>,
+    },
+    /// A trajectory-HMM system's fixed-lag decoder.
+    Hmm(Box<StreamDecoder<'m>>),
+}
+
+impl<'m> Engine<'m> {
+    fn new(model: &'m Predictor) -> Self {
+        match model {
+            Predictor::Network(m) => Self::Network {
+                model: m,
+                hidden: vec![0.0; m.hidden_units()],
+                history: [[0.0; 3]; LIVE_SMOOTHING_FRAMES],
+                filled: 0,
+                width: smoothing_frames(model),
+                neck: m.neck.map(|n| Neck::new(n, m.rest())),
+            },
+            Predictor::Hmm(h) => {
+                Self::Hmm(Box::new(StreamDecoder::new(&h.system, DEFAULT_LAG_FRAMES)))
+            }
+        }
+    }
+
+    /// Frame `index`'s features in; the angles of the frame decided now, if one is (for an
+    /// HMM, the frame its lag before).
+    fn step(&mut self, index: u64, features: &[f32; FEATURE_DIM]) -> Option<[f32; 3]> {
+        match self {
+            Self::Network {
+                model,
+                hidden,
+                history,
+                filled,
+                width,
+                neck,
+            } => {
+                let y = model.predict_one(features, hidden);
+                history[(index as usize) % *width] = y;
+                *filled = (*filled + 1).min(*width);
+                let mut sum = [0.0f32; 3];
+                for h in &history[..*filled] {
+                    for k in 0..3 {
+                        sum[k] += h[k];
+                    }
+                }
+                let smoothed = sum.map(|s| s / *filled as f32);
+                Some(match neck.as_mut() {
+                    Some(neck) => neck.step(smoothed, features),
+                    None => smoothed,
+                })
+            }
+            Self::Hmm(d) => d.push(features),
+        }
+    }
+
+    /// The end of the input: the frames still undecided, oldest first.
+    fn finish(&mut self, emit: impl FnMut([f32; 3])) {
+        if let Self::Hmm(d) = self {
+            d.finish(emit);
+        }
     }
 }
 
@@ -48,21 +131,19 @@ pub struct LiveStats {
     pub hop_s: Vec<f64>,
     /// Each frame's prediction: (frame index, smoothed angles); the first 10 minutes.
     pub predictions: Vec<(u64, [f32; 3])>,
+    /// Frames the model has decided (behind [`LiveStats::frames`] by an HMM decoder's lag).
+    pub decided: u64,
 }
 
 /// Targets from live audio.
 pub struct LiveTargets<'m> {
     source: Source,
-    model: &'m Model,
+    engine: Engine<'m>,
+    flushed: bool,
     resampler: Option<Resampler>,
     features: FeatureStream,
     raw: Vec<f32>,
     resampled: Vec<f32>,
-    hidden: Vec<f32>,
-    history: [[f32; 3]; LIVE_SMOOTHING_FRAMES],
-    filled: usize,
-    width: usize,
-    neck: Option<Neck>,
     latest: [f32; 3],
     speech: bool,
     gate: SpeechGate,
@@ -78,7 +159,7 @@ impl<'m> LiveTargets<'m> {
     /// output (for tests and `--targets-out`).
     pub fn new(
         source: Source,
-        model: &'m Model,
+        model: &'m Predictor,
         keep_predictions: bool,
     ) -> Result<Self, LiveError> {
         let resampler = if source.rate == crate::audio::MODEL_RATE_HZ {
@@ -89,14 +170,11 @@ impl<'m> LiveTargets<'m> {
         let chunk = source.rate as usize; // one second per drain at most
         Ok(Self {
             resampler,
-            features: FeatureStream::new(&model.features)?,
+            features: FeatureStream::new(model.features())?,
             raw: Vec::with_capacity(chunk),
             resampled: Vec::with_capacity(2 * chunk),
-            hidden: vec![0.0; model.hidden_units()],
-            history: [[0.0; 3]; LIVE_SMOOTHING_FRAMES],
-            filled: 0,
-            width: smoothing_frames(model),
-            neck: model.neck.map(|n| Neck::new(n, model.rest())),
+            engine: Engine::new(model),
+            flushed: false,
             latest: [0.0; 3],
             speech: false,
             gate: SpeechGate::default(),
@@ -109,7 +187,6 @@ impl<'m> LiveTargets<'m> {
                 ..LiveStats::default()
             },
             source,
-            model,
         })
     }
 
@@ -164,26 +241,15 @@ impl<'m> LiveTargets<'m> {
         let mut frames = 0;
         while let Some(f) = self.features.pop() {
             frames += 1;
-            let y = self.model.predict_one(&f.features, &mut self.hidden);
-            self.history[(f.index as usize) % self.width] = y;
-            self.filled = (self.filled + 1).min(self.width);
-            let mut sum = [0.0f32; 3];
-            for h in &self.history[..self.filled] {
-                for k in 0..3 {
-                    sum[k] += h[k];
-                }
+            if let Some(y) = self.engine.step(f.index, &f.features) {
+                Self::emit(&mut self.latest, &mut self.stats, self.keep_predictions, y);
             }
-            let smoothed = sum.map(|s| s / self.filled as f32);
-            self.latest = match self.neck.as_mut() {
-                Some(neck) => neck.step(smoothed, &f.features),
-                None => smoothed,
-            };
             self.speech = self.gate.push(f.log_energy).0;
-            if self.keep_predictions
-                && self.stats.predictions.len() < self.stats.predictions.capacity()
-            {
-                self.stats.predictions.push((f.index, self.latest));
-            }
+        }
+        if self.end_s.is_finite() && !self.flushed {
+            self.flushed = true;
+            let (latest, stats, keep) = (&mut self.latest, &mut self.stats, self.keep_predictions);
+            self.engine.finish(|y| Self::emit(latest, stats, keep, y));
         }
         self.stats.frames += frames as u64;
         if frames > 0 {
@@ -193,6 +259,18 @@ impl<'m> LiveTargets<'m> {
             }
         }
         frames
+    }
+}
+
+impl LiveTargets<'_> {
+    /// The next frame's decided angles become the target (frames are decided in order, so
+    /// the count so far is its index).
+    fn emit(latest: &mut [f32; 3], stats: &mut LiveStats, keep: bool, y: [f32; 3]) {
+        *latest = y;
+        if keep && stats.predictions.len() < stats.predictions.capacity() {
+            stats.predictions.push((stats.decided, y));
+        }
+        stats.decided += 1;
     }
 }
 

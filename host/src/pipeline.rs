@@ -4,7 +4,7 @@
 use crate::audio::{AudioError, SpeechFile};
 use crate::eval::metrics::speech_frames;
 use crate::features::{FeatureError, extract};
-use crate::model::{Bundled, Model, ModelError, load_or};
+use crate::model::{Bundled, ModelError, Predictor, load_or};
 use crate::motion::Trajectory;
 use crate::motion::file::{self, TrajectoryError};
 use std::path::Path;
@@ -27,8 +27,8 @@ pub enum InputError {
 }
 
 /// The head motion `model` predicts for 16 kHz speech, with speech activity per frame.
-pub fn predict(model: &Model, samples: &[f32]) -> Result<Trajectory, FeatureError> {
-    let frames = extract(samples, &model.features)?;
+pub fn predict(model: &Predictor, samples: &[f32]) -> Result<Trajectory, FeatureError> {
+    let frames = extract(samples, model.features())?;
     let features: Vec<_> = frames.iter().map(|f| f.features).collect();
     let energy: Vec<f32> = frames.iter().map(|f| f.log_energy).collect();
     Ok(Trajectory {

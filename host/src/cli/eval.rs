@@ -5,6 +5,7 @@ use super::output::Output;
 use anyhow::{Result, bail};
 use nod::corpus::{self, LoadOptions};
 use nod::eval::{EvalConfig, Protocol, evaluate, report};
+use nod::model::Predictor;
 use nod::model::train::TrainConfig;
 use std::path::PathBuf;
 
@@ -64,10 +65,17 @@ pub fn run(args: &Args) -> Result<()> {
     let model = if args.train || args.folds.is_some() || args.by_speaker {
         None
     } else {
-        Some(nod::model::load_or(
-            args.model.as_deref(),
-            nod::model::Bundled::Default,
-        )?)
+        match nod::model::load_or(args.model.as_deref(), nod::model::Bundled::Default)? {
+            Predictor::Network(m) => Some(m),
+            Predictor::Hmm(_) => bail!(
+                "--model {}: a trajectory-HMM model; --model takes a network (the hmm-… rows \
+                 train their systems per fold: use --train, --folds or --by-speaker)",
+                args.model
+                    .as_deref()
+                    .unwrap_or(std::path::Path::new(""))
+                    .display()
+            ),
+        }
     };
     let mut opts = LoadOptions::default();
     opts.remove_mean = !args.keep_mean;

@@ -7,7 +7,7 @@ use super::connect::{Target, connect};
 use anyhow::{Context, Result, bail};
 use nod::audio::capture::{from_reader, microphone};
 use nod::bus::control::{Plan, WallClock, run_with};
-use nod::live::LiveTargets;
+use nod::live::{LiveTargets, decision_lag_frames};
 use nod::motion::Trajectory;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -30,7 +30,8 @@ pub struct Args {
     rate: u32,
     #[command(flatten)]
     target: Target,
-    /// Model file (default: the bundled live model, prosody bank without lookahead).
+    /// Model file, a network or a trajectory-HMM system (default: the bundled live model,
+    /// prosody bank without lookahead). An HMM decides each frame 50 frames (0.5 s) late.
     #[arg(long)]
     model: Option<PathBuf>,
     /// Stop after this many seconds (default: at the end of the input, or Ctrl-C).
@@ -73,7 +74,7 @@ pub fn run(args: &Args) -> Result<()> {
         });
     }
     eprintln!(
-        "nod listen: {} → {} ({} frames of feature lookahead); Ctrl-C to stop",
+        "nod listen: {} → {} ({} frames of feature lookahead{}); Ctrl-C to stop",
         if args.stdin {
             "standard input".to_string()
         } else if let Some(p) = &args.input {
@@ -86,7 +87,11 @@ pub fn run(args: &Args) -> Result<()> {
         } else {
             c.path.as_str()
         },
-        model.features.lookahead_frames()
+        model.features().lookahead_frames(),
+        match decision_lag_frames(&model) {
+            0 => String::new(),
+            lag => format!(", then {lag} frames of {} decoder lag", model.kind()),
+        }
     );
     let result = run_with(
         &mut c.servos,

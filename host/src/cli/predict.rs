@@ -1,10 +1,10 @@
 //! `nod predict IN.wav [--model M] [-o TRAJ.csv]`: head angles at 100 Hz.
 
 use super::output::Output;
-use anyhow::Result;
+use anyhow::{Result, bail};
 use nod::audio::SpeechFile;
 use nod::features::{extract, frame_time_s};
-use nod::model::{Bundled, load_or};
+use nod::model::{Bundled, Predictor, load_or};
 use std::path::PathBuf;
 
 /// Arguments of `nod predict`.
@@ -12,7 +12,7 @@ use std::path::PathBuf;
 pub struct Args {
     /// Input WAV file.
     input: PathBuf,
-    /// Model file (default: the bundled model).
+    /// Model file, a network or a trajectory-HMM system (default: the bundled model).
     #[arg(long)]
     model: Option<PathBuf>,
     /// Output CSV (standard output if omitted).
@@ -27,12 +27,15 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<()> {
     let model = load_or(args.model.as_deref(), Bundled::Default)?;
     let audio = SpeechFile::read_all(&args.input)?;
-    let frames = extract(&audio, &model.features)?;
+    let frames = extract(&audio, model.features())?;
     let features: Vec<_> = frames.iter().map(|f| f.features).collect();
-    let angles = if args.unsmoothed {
-        model.predict(&features)
-    } else {
-        model.predict_smoothed(&features)
+    let angles = match (&model, args.unsmoothed) {
+        (Predictor::Network(m), true) => m.predict(&features),
+        (Predictor::Hmm(_), true) => bail!(
+            "--unsmoothed: a trajectory-HMM model has no output smoothing to leave out (its \
+             MLPG trajectory is smooth by construction)"
+        ),
+        (m, false) => m.predict_smoothed(&features),
     };
     let mut out = Output::create(args.output.as_deref())?;
     let w = out.writer();

@@ -1,16 +1,49 @@
-//! `nod train --corpus DIR [-o MODEL] [--epochs N] [--seed S] [--paper | --linear] [--hidden H]
-//! [--features SET] [--neck-hz HZ] [--pause-gain G | --no-neck]`.
+//! `nod train --corpus DIR [-o MODEL] [--method network|hmm-hand4|hmm-hand6|hmm-kmeans8]
+//! [--epochs N] [--seed S] [--paper | --linear] [--hidden H] [--features SET] [--neck-hz HZ]
+//! [--pause-gain G | --no-neck]`.
 
 use super::feature_set::FeatureSet;
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use nod::corpus::{self, Clip, LoadOptions, Split};
 use nod::features::{FeatureConfig, FrontEnd};
+use nod::hmm::corpus::train_scheme;
+use nod::hmm::file::HmmModel;
+use nod::hmm::system::observations;
+use nod::labels::Scheme;
 use nod::model::Model;
 use nod::model::neck::NeckConfig;
 use nod::model::train::{Mode, TrainConfig, train};
 use std::path::PathBuf;
 use std::time::Instant;
+
+/// What `nod train` trains.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// The network (the paper's BP network, or a linear readout with --linear).
+    #[default]
+    Network,
+    /// Trajectory HMMs over the hand4 classes (V, ∞, /, P).
+    #[value(name = "hmm-hand4")]
+    HmmHand4,
+    /// Trajectory HMMs over the hand6 classes (ZZ, UZ, ZU, DZ, UU, PA).
+    #[value(name = "hmm-hand6")]
+    HmmHand6,
+    /// Trajectory HMMs over eight k-means head poses.
+    #[value(name = "hmm-kmeans8")]
+    HmmKmeans8,
+}
+
+impl Method {
+    fn scheme(self) -> Option<Scheme> {
+        match self {
+            Self::Network => None,
+            Self::HmmHand4 => Some(Scheme::Hand4),
+            Self::HmmHand6 => Some(Scheme::Hand6),
+            Self::HmmKmeans8 => Some(Scheme::Kmeans8),
+        }
+    }
+}
 
 /// Arguments of `nod train`.
 #[derive(clap::Args)]
@@ -18,6 +51,9 @@ pub struct Args {
     /// Corpus directory (NAME.wav + NAME.csv, optional MANIFEST.tsv).
     #[arg(long)]
     corpus: PathBuf,
+    /// What to train: the network, or the paper's trajectory HMMs over a scheme's classes.
+    #[arg(long, value_enum, default_value_t = Method::Network)]
+    method: Method,
     /// Where to write the model.
     #[arg(short, long, default_value = "nod-model.json")]
     output: PathBuf,
@@ -89,6 +125,9 @@ fn neck(args: &Args, features: &FeatureConfig) -> Result<Option<NeckConfig>> {
 
 /// Runs the command.
 pub fn run(args: &Args) -> Result<()> {
+    if let Some(scheme) = args.method.scheme() {
+        return train_hmm(args, scheme);
+    }
     let mut opts = LoadOptions::default();
     opts.remove_mean = !args.keep_mean;
     opts.features = args.features.or_low_latency(args.low_latency).config();
@@ -138,6 +177,75 @@ pub fn run(args: &Args) -> Result<()> {
         model.training.validation_clips.len(),
         model.training.epochs_run,
         model.training.best_epoch,
+        started.elapsed().as_secs_f64(),
+        args.output.display()
+    );
+    Ok(())
+}
+
+/// The network's options that mean nothing for a trajectory-HMM system, by flag, if given.
+fn network_only_flags(args: &Args) -> Vec<&'static str> {
+    let given = [
+        (args.paper, "--paper"),
+        (args.linear, "--linear"),
+        (args.hidden != 80, "--hidden"),
+        (args.epochs != 3000, "--epochs"),
+        (args.neck_hz.is_some(), "--neck-hz"),
+        (args.pause_gain.is_some(), "--pause-gain"),
+        (args.no_neck, "--no-neck"),
+    ];
+    given.iter().filter(|g| g.0).map(|g| g.1).collect()
+}
+
+/// `--method hmm-…`: labels the clips, trains the class HMMs (as every fold of `nod eval`
+/// does) and writes a `nod-hmm` model file.
+fn train_hmm(args: &Args, scheme: Scheme) -> Result<()> {
+    let flags = network_only_flags(args);
+    if !flags.is_empty() {
+        bail!(
+            "{} only apply to the network; --method hmm-{} trains trajectory HMMs",
+            flags.join(", "),
+            scheme.name()
+        );
+    }
+    let set = args.features.or_low_latency(args.low_latency);
+    if matches!(set, FeatureSet::Prosody | FeatureSet::ProsodyLive) {
+        bail!(
+            "--features {set:?}: the HMMs' audio streams are the paper's MFCC, energy and pitch \
+             (use standard or low-latency)"
+        );
+    }
+    let mut opts = LoadOptions::default();
+    opts.remove_mean = !args.keep_mean;
+    opts.features = set.config();
+    let corpus = corpus::load(&args.corpus, &opts)?;
+    let clips: Vec<&Clip> = corpus
+        .clips
+        .iter()
+        .filter(|c| args.all_clips || c.split != Split::Test)
+        .collect();
+    let started = Instant::now();
+    let obs: Vec<Vec<Vec<f64>>> = clips.iter().map(|c| observations(c)).collect();
+    let trained = train_scheme(&clips, &obs, scheme, args.seed)
+        .with_context(|| format!("training hmm-{}", scheme.name()))?;
+    let model = HmmModel::from_trained(
+        &opts.features,
+        trained,
+        &args.corpus.display().to_string(),
+        clips.iter().map(|c| c.name.clone()).collect(),
+        &std::env::args().collect::<Vec<_>>().join(" "),
+        args.seed,
+    );
+    model.save(&args.output)?;
+    eprintln!(
+        "nod: trained hmm-{} on {} clips: {} classes ({}) from {} units ({} too short), insertion penalty {}, {:.1} s → {}",
+        scheme.name(),
+        clips.len(),
+        model.system.classes.len(),
+        model.system.classes.join(" "),
+        model.training.units,
+        model.training.skipped_units,
+        model.system.insertion_log,
         started.elapsed().as_secs_f64(),
         args.output.display()
     );

@@ -20,80 +20,120 @@ pub struct FrameGaussian {
 /// The generated trajectory of one dimension (`None` for an empty input or a non-positive
 /// variance).
 pub fn generate(frames: &[FrameGaussian]) -> Option<Vec<f64>> {
-    let n = frames.len();
-    if n == 0
-        || frames
-            .iter()
-            .any(|f| f.var.iter().any(|v| v.is_nan() || *v <= 0.0))
-    {
-        return None;
+    let mut work = Workspace::with_capacity(frames.len());
+    let mut out = vec![0.0; frames.len()];
+    work.solve(frames, &mut out).then_some(out)
+}
+
+/// Buffers of the banded solve, allocated once: [`Workspace::solve`] allocates nothing for
+/// inputs up to its capacity (the streaming decoder calls it every frame).
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    /// P = WᵀU⁻¹W in band form: p[t][k] = P[t][t + k], k = 0..=2.
+    p: Vec<[f64; 3]>,
+    /// The diagonal of the LDLᵀ factorisation.
+    d: Vec<f64>,
+    /// l[t][k-1] = L[t][t - k].
+    l: Vec<[f64; 2]>,
+}
+
+impl Workspace {
+    /// Buffers for up to `frames` frames (more grow them).
+    pub fn with_capacity(frames: usize) -> Self {
+        Self {
+            p: Vec::with_capacity(frames),
+            d: Vec::with_capacity(frames),
+            l: Vec::with_capacity(frames),
+        }
     }
-    // P = WᵀU⁻¹W in band form: p[t][k] = P[t][t + k], k = 0..=2; r = WᵀU⁻¹μ.
-    let mut p = vec![[0.0f64; 3]; n];
-    let mut r = vec![0.0f64; n];
-    for (t, f) in frames.iter().enumerate() {
-        for (w, win) in WINDOWS.iter().enumerate() {
-            let prec = 1.0 / f.var[w];
-            // Taps of this window at frame t that fall inside the sequence.
-            let taps: Vec<(usize, f64)> = (0..3)
-                .filter(|&k| win[k] != 0.0)
-                .filter_map(|k| {
+
+    /// Writes the trajectory of `frames` into `out` (its first `frames.len()` values); false
+    /// (and `out` unspecified) for an empty input, a non-positive variance, or an `out` too
+    /// short.
+    pub fn solve(&mut self, frames: &[FrameGaussian], out: &mut [f64]) -> bool {
+        let n = frames.len();
+        if n == 0
+            || out.len() < n
+            || frames
+                .iter()
+                .any(|f| f.var.iter().any(|v| v.is_nan() || *v <= 0.0))
+        {
+            return false;
+        }
+        let (p, d, l) = (&mut self.p, &mut self.d, &mut self.l);
+        p.clear();
+        p.resize(n, [0.0; 3]);
+        d.clear();
+        d.resize(n, 0.0);
+        l.clear();
+        l.resize(n, [0.0; 2]);
+        // r = WᵀU⁻¹μ, built in `out`.
+        let r = &mut out[..n];
+        r.fill(0.0);
+        for (t, f) in frames.iter().enumerate() {
+            for (w, win) in WINDOWS.iter().enumerate() {
+                let prec = 1.0 / f.var[w];
+                // Taps of this window at frame t that fall inside the sequence.
+                let mut taps = [(0usize, 0.0f64); 3];
+                let mut count = 0;
+                for (k, &a) in win.iter().enumerate() {
                     let i = t as isize + k as isize - 1;
-                    (0..n as isize).contains(&i).then(|| (i as usize, win[k]))
-                })
-                .collect();
-            for &(i, a) in &taps {
-                r[i] += a * prec * f.mean[w];
-                for &(j, b) in &taps {
-                    if j >= i {
-                        p[i][j - i] += a * b * prec;
+                    if a != 0.0 && (0..n as isize).contains(&i) {
+                        taps[count] = (i as usize, a);
+                        count += 1;
+                    }
+                }
+                for &(i, a) in &taps[..count] {
+                    r[i] += a * prec * f.mean[w];
+                    for &(j, b) in &taps[..count] {
+                        if j >= i {
+                            p[i][j - i] += a * b * prec;
+                        }
                     }
                 }
             }
         }
-    }
-    // Banded LDLᵀ: P = L D Lᵀ with L unit lower triangular of bandwidth 2.
-    let mut d = vec![0.0f64; n];
-    let mut l = vec![[0.0f64; 2]; n]; // l[t][k-1] = L[t][t - k]
-    for t in 0..n {
-        let mut dt = p[t][0];
-        for k in 1..=2.min(t) {
-            dt -= l[t][k - 1].powi(2) * d[t - k];
-        }
-        if dt.is_nan() || dt <= 0.0 {
-            return None;
-        }
-        d[t] = dt;
-        for k in 1..=2 {
-            if t + k >= n {
-                break;
+        // Banded LDLᵀ: P = L D Lᵀ with L unit lower triangular of bandwidth 2.
+        for t in 0..n {
+            let mut dt = p[t][0];
+            for k in 1..=2.min(t) {
+                dt -= l[t][k - 1].powi(2) * d[t - k];
             }
-            // L[t+k][t] = (P[t][t+k] − Σ_{m} L[t+k][m] D[m] L[t][m]) / D[t], m < t in band.
-            let mut v = p[t][k];
-            if k == 1 && t >= 1 {
-                v -= l[t + 1][1] * d[t - 1] * l[t][0];
+            if dt.is_nan() || dt <= 0.0 {
+                return false;
             }
-            l[t + k][k - 1] = v / dt;
-        }
-    }
-    // Forward (L y = r), diagonal, backward (Lᵀ c = z).
-    let mut y = r;
-    for t in 0..n {
-        for k in 1..=2.min(t) {
-            y[t] -= l[t][k - 1] * y[t - k];
-        }
-    }
-    for t in 0..n {
-        y[t] /= d[t];
-    }
-    for t in (0..n).rev() {
-        for k in 1..=2 {
-            if t + k < n {
-                y[t] -= l[t + k][k - 1] * y[t + k];
+            d[t] = dt;
+            for k in 1..=2 {
+                if t + k >= n {
+                    break;
+                }
+                // L[t+k][t] = (P[t][t+k] − Σ_{m} L[t+k][m] D[m] L[t][m]) / D[t], m < t in band.
+                let mut v = p[t][k];
+                if k == 1 && t >= 1 {
+                    v -= l[t + 1][1] * d[t - 1] * l[t][0];
+                }
+                l[t + k][k - 1] = v / dt;
             }
         }
+        // Forward (L y = r), diagonal, backward (Lᵀ c = z), in place.
+        let y = r;
+        for t in 0..n {
+            for k in 1..=2.min(t) {
+                y[t] -= l[t][k - 1] * y[t - k];
+            }
+        }
+        for t in 0..n {
+            y[t] /= d[t];
+        }
+        for t in (0..n).rev() {
+            for k in 1..=2 {
+                if t + k < n {
+                    y[t] -= l[t + k][k - 1] * y[t + k];
+                }
+            }
+        }
+        true
     }
-    Some(y)
 }
 
 #[cfg(test)]

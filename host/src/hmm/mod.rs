@@ -9,7 +9,9 @@
 
 pub mod corpus;
 pub mod embedded;
+pub mod file;
 pub mod mlpg;
+pub mod stream;
 pub mod system;
 
 /// A model: initial and transition probabilities, one diagonal Gaussian per state.

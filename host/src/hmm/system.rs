@@ -69,6 +69,19 @@ pub fn observations(clip: &Clip) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// Observations from audio features alone, the head stream left 0 (recognition weights it 0):
+/// what prediction decodes.
+pub fn audio_observations(features: &[[f32; FEATURE_DIM]]) -> Vec<Vec<f64>> {
+    features
+        .iter()
+        .map(|f| {
+            (f.iter().map(|&v| f64::from(v)))
+                .chain([0.0; HEAD_DIM])
+                .collect()
+        })
+        .collect()
+}
+
 /// Trained class models.
 #[derive(Debug, Clone)]
 pub struct System {
@@ -343,12 +356,13 @@ impl System {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod fixtures {
+    //! Synthetic two-class data for the HMM system's tests.
     use super::*;
 
     /// Two classes whose audio and head streams differ: class "up" has audio near +1 and the
     /// head rising, class "down" audio near −1 and the head falling.
-    fn unit(up: bool, len: usize, phase: f64) -> Vec<Vec<f64>> {
+    pub(crate) fn unit(up: bool, len: usize, phase: f64) -> Vec<Vec<f64>> {
         (0..len)
             .map(|t| {
                 let a = if up { 1.0 } else { -1.0 };
@@ -360,14 +374,19 @@ mod tests {
                 let mut x: Vec<f64> = (0..FEATURE_DIM)
                     .map(|d| a + 0.1 * ((t + d) as f64 * 0.7 + phase).sin())
                     .collect();
-                x.extend([head, 0.0, 0.0, 0.1 * a, 0.0, 0.0, 0.0, 0.0, 0.0]);
+                let head_stream = [head, 0.0, 0.0, 0.1 * a, 0.0, 0.0, 0.0, 0.0, 0.0];
+                // A little tracker noise on every head dimension, as real motion has.
+                x.extend(
+                    (head_stream.iter().enumerate())
+                        .map(|(d, h)| h + 0.01 * ((t * 7 + d * 3) as f64 + phase).sin()),
+                );
                 x
             })
             .collect()
     }
 
     /// Clips of four units each, classes alternating, lengths varying.
-    fn clips() -> Data {
+    pub(crate) fn clips() -> Data {
         (0..5)
             .map(|c| {
                 let (mut obs, mut units) = (vec![], vec![]);
@@ -386,9 +405,9 @@ mod tests {
             .collect()
     }
 
-    type Data = Vec<(Vec<Vec<f64>>, Vec<(Span, &'static str)>)>;
+    pub(crate) type Data = Vec<(Vec<Vec<f64>>, Vec<(Span, &'static str)>)>;
 
-    fn training<'a>(data: &'a Data) -> Vec<TrainingClip<'a>> {
+    pub(crate) fn training<'a>(data: &'a Data) -> Vec<TrainingClip<'a>> {
         data.iter()
             .map(|(obs, units)| TrainingClip {
                 obs,
@@ -396,6 +415,19 @@ mod tests {
             })
             .collect()
     }
+
+    /// A system trained on [`clips`].
+    pub(crate) fn system() -> System {
+        let data = clips();
+        let classes = vec!["up".to_string(), "down".to_string()];
+        train(&training(&data), &classes).expect("train")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::*;
+    use super::*;
 
     #[test]
     fn classes_are_recognised_from_audio_and_generate_their_motion() {

@@ -1,7 +1,7 @@
 //! The models built into the binary, and the one choice every command makes: the file the
 //! user named, or a bundled model.
 
-use super::{Model, ModelError};
+use super::{Model, ModelError, Predictor};
 use std::path::Path;
 
 /// The default model (prosody bank with 100 ms lookahead, linear readout), trained on
@@ -31,11 +31,11 @@ impl Bundled {
     }
 }
 
-/// The model at `path` (an error if it cannot be used, never a silent fallback), or the
-/// bundled one when no path was given.
-pub fn load_or(path: Option<&Path>, fallback: Bundled) -> Result<Model, ModelError> {
+/// The model at `path`, of either kind (an error if it cannot be used, never a silent
+/// fallback), or the bundled network when no path was given.
+pub fn load_or(path: Option<&Path>, fallback: Bundled) -> Result<Predictor, ModelError> {
     match path {
-        Some(p) => Model::load(p),
-        None => fallback.model(),
+        Some(p) => Predictor::load(p),
+        None => fallback.model().map(Predictor::Network),
     }
 }

@@ -54,7 +54,7 @@ pub(crate) const CHECKSUM_KEY: &str = "checksum_crc64";
 
 /// CRC-64/XZ of the file's content without its checksum, as compact JSON with sorted keys
 /// (serde_json's map order), so formatting and key order do not matter, values do.
-fn content_checksum(value: &serde_json::Value) -> String {
+pub(crate) fn content_checksum(value: &serde_json::Value) -> String {
     let mut v = value.clone();
     if let Some(map) = v.as_object_mut() {
         map.remove(CHECKSUM_KEY);

@@ -6,9 +6,11 @@ pub mod file;
 pub mod fitted;
 pub mod mlp;
 pub mod neck;
+pub mod predictor;
 pub mod ridge;
 pub mod scg;
 pub mod train;
 
 pub use bundled::{Bundled, load_or};
 pub use file::{Model, ModelError};
+pub use predictor::Predictor;

@@ -1,0 +1,177 @@
+//! Trajectory-HMM model files end to end: `nod train --method hmm-…` on a small corpus, then
+//! `nod predict`, `nod speak` and `nod listen` with the file, and the refusals.
+
+mod support;
+
+use nod::audio::SpeechFile;
+use nod::features::extract;
+use nod::hmm::file::HmmModel;
+use std::path::Path;
+use support::corpus::synthetic_corpus;
+use support::{nod, parse_csv, sample_i16, sample_wav};
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = nod(args);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "nod {args:?}: {err}");
+    err
+}
+
+fn refused(args: &[&str]) -> String {
+    let out = nod(args);
+    assert!(!out.status.success(), "nod {args:?} should fail");
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+#[test]
+fn an_hmm_model_is_trained_and_drives_predict_speak_and_listen() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    synthetic_corpus(d, false);
+    let model = d.join("hmm.json");
+    let err = ok(&[
+        "train",
+        "--corpus",
+        s(d),
+        "--method",
+        "hmm-kmeans8",
+        "--all-clips",
+        "-o",
+        s(&model),
+    ]);
+    assert!(err.contains("trained hmm-kmeans8 on 3 clips"), "{err}");
+    let file: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&model).expect("model")).expect("json");
+    assert_eq!(file["format"], "nod-hmm");
+    assert_eq!(file["labels"]["scheme"], "kmeans8");
+    assert_eq!(
+        file["labels"]["centroids_deg"].as_array().map(Vec::len),
+        Some(8)
+    );
+    assert_eq!(file["states"], 7);
+    let ll = file["training"]["embedded_log_likelihood"]
+        .as_array()
+        .expect("passes");
+    assert_eq!(ll.len(), 3);
+    let loaded = HmmModel::load(&model).expect("loads");
+
+    // predict: the library's prediction on the same features, as CSV.
+    let csv = d.join("p.csv");
+    ok(&[
+        "predict",
+        s(&sample_wav()),
+        "--model",
+        s(&model),
+        "-o",
+        s(&csv),
+    ]);
+    let (header, rows) = parse_csv(&std::fs::read_to_string(&csv).expect("csv"));
+    assert_eq!(header, ["time_s", "pitch_deg", "yaw_deg", "roll_deg"]);
+    let audio = SpeechFile::read_all(&sample_wav()).expect("speech");
+    let frames = extract(&audio, &loaded.features).expect("features");
+    let want = loaded.predict(&frames.iter().map(|f| f.features).collect::<Vec<_>>());
+    assert_eq!(rows.len(), want.len());
+    for (r, w) in rows.iter().zip(&want) {
+        for k in 0..3 {
+            assert!((r[k + 1] - f64::from(w[k])).abs() < 1e-4, "{r:?} vs {w:?}");
+        }
+    }
+    let spread = |k: usize| {
+        let v: Vec<f64> = rows.iter().map(|r| r[k + 1]).collect();
+        v.iter().copied().fold(f64::MIN, f64::max) - v.iter().copied().fold(f64::MAX, f64::min)
+    };
+    assert!((0..3).any(|k| spread(k) > 0.1), "the HMM's head moves");
+
+    // speak: the simulated head follows the file.
+    let telemetry = d.join("t.csv");
+    let err = ok(&[
+        "speak",
+        s(&sample_wav()),
+        "--model",
+        s(&model),
+        "--sim",
+        "--lockstep",
+        "--telemetry",
+        s(&telemetry),
+    ]);
+    assert!(err.contains("simulated head"), "{err}");
+    assert!(telemetry.exists());
+
+    // listen: every frame is decided, the last ones when the input ends.
+    let raw: Vec<u8> = sample_i16().iter().flat_map(|v| v.to_le_bytes()).collect();
+    let pcm = d.join("speech.raw");
+    std::fs::write(&pcm, raw).expect("raw");
+    let targets = d.join("targets.csv");
+    let err = ok(&[
+        "listen",
+        "--input",
+        s(&pcm),
+        "--sim",
+        "--model",
+        s(&model),
+        "--targets-out",
+        s(&targets),
+    ]);
+    assert!(
+        err.contains("then 50 frames of trajectory-HMM decoder lag"),
+        "{err}"
+    );
+    let (_, live) = parse_csv(&std::fs::read_to_string(&targets).expect("targets"));
+    assert_eq!(live.len(), frames.len(), "every frame decided once");
+    assert!(live.iter().enumerate().all(|(i, r)| r[0] == i as f64));
+    // Fixed-lag decisions follow the whole-utterance ones: the live motion stays near the file's.
+    let worst = (live.iter().zip(&rows))
+        .flat_map(|(l, r)| (1..4).map(move |k| (l[k] - r[k]).abs()))
+        .fold(0.0, f64::max);
+    let range = (0..3).map(spread).fold(0.0, f64::max);
+    assert!(worst <= range, "live {worst} vs a range of {range}");
+
+    // What an HMM file cannot do is refused, not ignored.
+    let err = refused(&[
+        "predict",
+        s(&sample_wav()),
+        "--model",
+        s(&model),
+        "--unsmoothed",
+    ]);
+    assert!(err.contains("no output smoothing to leave out"), "{err}");
+    let err = refused(&["eval", "--corpus", s(d), "--model", s(&model)]);
+    assert!(err.contains("--model takes a network"), "{err}");
+}
+
+#[test]
+fn hmm_training_refuses_network_options_and_other_features() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    synthetic_corpus(d, false);
+    let out = d.join("x.json");
+    for (extra, want) in [
+        (&["--linear"][..], "--linear only apply to the network"),
+        (
+            &["--hidden", "20"][..],
+            "--hidden only apply to the network",
+        ),
+        (
+            &["--features", "prosody"][..],
+            "the HMMs' audio streams are the paper's",
+        ),
+    ] {
+        let mut args = vec![
+            "train",
+            "--corpus",
+            s(d),
+            "--method",
+            "hmm-hand4",
+            "-o",
+            s(&out),
+        ];
+        args.extend_from_slice(extra);
+        let err = refused(&args);
+        assert!(err.contains(want), "{extra:?}: {err}");
+    }
+    assert!(!out.exists(), "nothing written");
+}
