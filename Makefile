@@ -52,3 +52,4 @@ bench: setup
 	scripts/bench_speak_sync
 	scripts/bench_features_vs_python
 	scripts/bench_training_vs_sklearn
+	scripts/bench_hmm_vs_hmmlearn

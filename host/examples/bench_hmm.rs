@@ -12,6 +12,7 @@
 
 use nod::corpus::{self, Clip, LoadOptions};
 use nod::hmm::corpus::train_scheme;
+use nod::hmm::stream::StreamDecoder;
 use nod::hmm::system::{self, System};
 use nod::labels::Scheme;
 use std::time::Instant;
@@ -88,6 +89,43 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             g,
             audio_s / g
         );
+    }
+    // The live decoder against whole-utterance recognition, per lag (the clips are the
+    // training clips: this measures the decoder's approximation, not generalisation).
+    for (scheme, sys) in &systems {
+        for lag in [10, 25, 50, 100] {
+            let (mut agree, mut frames, mut sq, mut secs) = (0usize, 0usize, 0.0f64, 0.0f64);
+            for (clip, o) in clips.iter().zip(&obs) {
+                let offline_path = sys.recognise(o);
+                let offline = sys.generate(&offline_path);
+                let mut d = StreamDecoder::new(sys, lag);
+                let (mut live, mut classes) = (Vec::new(), Vec::new());
+                let t = Instant::now();
+                for f in &clip.features {
+                    if let Some(a) = d.push(f) {
+                        live.push(a);
+                        classes.push(d.last_decided().map_or(usize::MAX, |c| c.0));
+                    }
+                }
+                d.finish(|a| live.push(a));
+                secs += t.elapsed().as_secs_f64();
+                agree += (classes.iter().zip(&offline_path))
+                    .filter(|(c, p)| **c == p.0)
+                    .count();
+                frames += classes.len();
+                sq += (live.iter().zip(&offline))
+                    .flat_map(|(a, b)| (0..3).map(move |k| f64::from(a[k] - b[k]).powi(2)))
+                    .sum::<f64>();
+            }
+            let n = obs.iter().map(Vec::len).sum::<usize>() as f64;
+            println!(
+                "{:<8} live lag {lag:3} frames: classes agree on {:5.1} % of decided frames, angle RMS difference {:.3}°, {:.1} µs per frame",
+                scheme.name(),
+                100.0 * agree as f64 / frames.max(1) as f64,
+                (sq / (3.0 * n)).sqrt(),
+                secs / n * 1e6
+            );
+        }
     }
     if let Some(p) = peer {
         let (_, sys) = &systems[2];
