@@ -25,8 +25,12 @@ pub const VERSION: u32 = 1;
 pub const MAX_CLASSES: usize = 64;
 /// Largest magnitude of a mean or a variance in a file.
 pub const MAX_PARAMETER: f64 = 1e6;
-/// Largest magnitude of the insertion penalty, log units.
-pub const MAX_INSERTION_LOG: f64 = 1000.0;
+/// Largest magnitude of the insertion penalty, log units (its exponential must stay finite;
+/// training tries −20 to +5).
+pub const MAX_INSERTION_LOG: f64 = 100.0;
+/// Smallest variance in a file (training floors variances there too), so that every
+/// log-density stays finite.
+pub const MIN_VARIANCE: f64 = 1e-12;
 
 /// The rules the classes were labelled by, as this build applied them (a record for the
 /// reader; prediction needs only the models).
@@ -173,7 +177,13 @@ impl HmmModel {
     /// recognised over the whole input, then MLPG.
     pub fn predict(&self, features: &[[f32; FEATURE_DIM]]) -> Vec<Angles> {
         let obs = system::audio_observations(features);
-        self.system.generate(&self.system.recognise(&obs))
+        let path = self.system.recognise(&obs);
+        if path.len() != features.len() {
+            // No path at all: loading's checks keep every density and transition finite, so
+            // this is an empty input.
+            return vec![[0.0; 3]; features.len()];
+        }
+        self.system.generate(&path)
     }
 
     /// Writes the model atomically.
@@ -291,7 +301,7 @@ fn checked_system(file: &FileV1) -> Result<System, String> {
                 .position(|x| x.is_nan() || *x <= 0.0 || *x > MAX_PARAMETER)
             {
                 return Err(at(&format!(
-                    "state {s} variance {d} = {} is outside (0, {MAX_PARAMETER}]",
+                    "state {s} variance {d} = {} is outside {MIN_VARIANCE:e}..={MAX_PARAMETER:e}",
                     v[d]
                 )));
             }
@@ -399,7 +409,7 @@ mod tests {
             ),
             (
                 Box::new(|v| v["classes"][1]["vars"][3][44] = 0.0.into()),
-                "variance 44 = 0",
+                "variance 44 = 0 is outside 1e-12..=1e6",
             ),
             (
                 Box::new(|v| v["classes"][0]["means"][6][0] = 1e9.into()),
