@@ -107,7 +107,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         classes.push(d.last_decided().map_or(usize::MAX, |c| c.0));
                     }
                 }
-                d.finish(|a| live.push(a));
+                while let Some(a) = d.finish() {
+                    live.push(a);
+                }
                 secs += t.elapsed().as_secs_f64();
                 agree += (classes.iter().zip(&offline_path))
                     .filter(|(c, p)| **c == p.0)

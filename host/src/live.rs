@@ -102,10 +102,11 @@ impl<'m> Engine<'m> {
         }
     }
 
-    /// The end of the input: the frames still undecided, oldest first.
-    fn finish(&mut self, emit: impl FnMut([f32; 3])) {
-        if let Self::Hmm(d) = self {
-            d.finish(emit);
+    /// After the input's end, the next frame still undecided (oldest first), if any.
+    fn finish(&mut self) -> Option<[f32; 3]> {
+        match self {
+            Self::Network { .. } => None,
+            Self::Hmm(d) => d.finish(),
         }
     }
 }
@@ -146,6 +147,9 @@ pub struct LiveTargets<'m> {
     resampled: Vec<f32>,
     latest: [f32; 3],
     speech: bool,
+    /// Speech activity of the frames not yet decided (frame i at i % len), so the target's
+    /// speech flag belongs to the same frame as its angles.
+    speech_ring: Vec<bool>,
     gate: SpeechGate,
     end_s: f64,
     keep_predictions: bool,
@@ -177,6 +181,7 @@ impl<'m> LiveTargets<'m> {
             flushed: false,
             latest: [0.0; 3],
             speech: false,
+            speech_ring: vec![false; decision_lag_frames(model) + 1],
             gate: SpeechGate::default(),
             end_s: f64::INFINITY,
             keep_predictions,
@@ -241,15 +246,17 @@ impl<'m> LiveTargets<'m> {
         let mut frames = 0;
         while let Some(f) = self.features.pop() {
             frames += 1;
+            let ring = self.speech_ring.len();
+            self.speech_ring[f.index as usize % ring] = self.gate.push(f.log_energy).0;
             if let Some(y) = self.engine.step(f.index, &f.features) {
-                Self::emit(&mut self.latest, &mut self.stats, self.keep_predictions, y);
+                self.emit(y);
             }
-            self.speech = self.gate.push(f.log_energy).0;
         }
         if self.end_s.is_finite() && !self.flushed {
             self.flushed = true;
-            let (latest, stats, keep) = (&mut self.latest, &mut self.stats, self.keep_predictions);
-            self.engine.finish(|y| Self::emit(latest, stats, keep, y));
+            while let Some(y) = self.engine.finish() {
+                self.emit(y);
+            }
         }
         self.stats.frames += frames as u64;
         if frames > 0 {
@@ -263,14 +270,17 @@ impl<'m> LiveTargets<'m> {
 }
 
 impl LiveTargets<'_> {
-    /// The next frame's decided angles become the target (frames are decided in order, so
-    /// the count so far is its index).
-    fn emit(latest: &mut [f32; 3], stats: &mut LiveStats, keep: bool, y: [f32; 3]) {
-        *latest = y;
-        if keep && stats.predictions.len() < stats.predictions.capacity() {
-            stats.predictions.push((stats.decided, y));
+    /// The next frame's decided angles become the target, with that frame's speech activity
+    /// (frames are decided in order, so the count so far is its index).
+    fn emit(&mut self, y: [f32; 3]) {
+        let index = self.stats.decided;
+        self.latest = y;
+        self.speech = self.speech_ring[index as usize % self.speech_ring.len()];
+        if self.keep_predictions && self.stats.predictions.len() < self.stats.predictions.capacity()
+        {
+            self.stats.predictions.push((index, y));
         }
-        stats.decided += 1;
+        self.stats.decided += 1;
     }
 }
 

@@ -4,8 +4,9 @@
 
 use super::feature_set::FeatureSet;
 use anyhow::{Context, Result, bail};
+use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
-use nod::corpus::{self, Clip, LoadOptions, Split};
+use nod::corpus::{self, Clip, Corpus, LoadOptions, Split};
 use nod::features::{FeatureConfig, FrontEnd};
 use nod::hmm::corpus::train_scheme;
 use nod::hmm::file::HmmModel;
@@ -128,16 +129,10 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(scheme) = args.method.scheme() {
         return train_hmm(args, scheme);
     }
-    let mut opts = LoadOptions::default();
-    opts.remove_mean = !args.keep_mean;
-    opts.features = args.features.or_low_latency(args.low_latency).config();
-    let neck = neck(args, &opts.features)?;
-    let corpus = corpus::load(&args.corpus, &opts)?;
-    let clips: Vec<&Clip> = corpus
-        .clips
-        .iter()
-        .filter(|c| args.all_clips || c.split != Split::Test)
-        .collect();
+    let features = args.features.or_low_latency(args.low_latency).config();
+    let neck = neck(args, &features)?;
+    let (corpus, opts) = load(args, features)?;
+    let clips = training_clips(args, &corpus);
     let mut cfg = TrainConfig::default();
     cfg.hidden = args.hidden;
     cfg.epochs = args.epochs;
@@ -183,6 +178,21 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
+/// The corpus with `features`, each clip's mean pose removed unless `--keep-mean`.
+fn load(args: &Args, features: FeatureConfig) -> Result<(Corpus, LoadOptions)> {
+    let mut opts = LoadOptions::default();
+    opts.remove_mean = !args.keep_mean;
+    opts.features = features;
+    Ok((corpus::load(&args.corpus, &opts)?, opts))
+}
+
+/// The clips to train on: the manifest's training clips, or every clip with `--all-clips`.
+fn training_clips<'c>(args: &Args, corpus: &'c Corpus) -> Vec<&'c Clip> {
+    (corpus.clips.iter())
+        .filter(|c| args.all_clips || c.split != Split::Test)
+        .collect()
+}
+
 /// The network's options that mean nothing for a trajectory-HMM system, by flag, if given.
 fn network_only_flags(args: &Args) -> Vec<&'static str> {
     let given = [
@@ -211,19 +221,14 @@ fn train_hmm(args: &Args, scheme: Scheme) -> Result<()> {
     let set = args.features.or_low_latency(args.low_latency);
     if matches!(set, FeatureSet::Prosody | FeatureSet::ProsodyLive) {
         bail!(
-            "--features {set:?}: the HMMs' audio streams are the paper's MFCC, energy and pitch \
-             (use standard or low-latency)"
+            "--features {}: the HMMs' audio streams are the paper's MFCC, energy and pitch \
+             (use standard or low-latency)",
+            set.to_possible_value()
+                .map_or("?".into(), |v| v.get_name().to_string())
         );
     }
-    let mut opts = LoadOptions::default();
-    opts.remove_mean = !args.keep_mean;
-    opts.features = set.config();
-    let corpus = corpus::load(&args.corpus, &opts)?;
-    let clips: Vec<&Clip> = corpus
-        .clips
-        .iter()
-        .filter(|c| args.all_clips || c.split != Split::Test)
-        .collect();
+    let (corpus, opts) = load(args, set.config())?;
+    let clips = training_clips(args, &corpus);
     let started = Instant::now();
     let obs: Vec<Vec<Vec<f64>>> = clips.iter().map(|c| observations(c)).collect();
     let trained = train_scheme(&clips, &obs, scheme, args.seed)

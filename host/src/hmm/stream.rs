@@ -37,6 +37,8 @@ pub struct StreamDecoder<'m> {
     back: Vec<Vec<u32>>,
     lag: usize,
     frames: u64,
+    /// Between [`StreamDecoder::finish`]'s first call and its `None`.
+    flushing: bool,
     /// Final states of the last [`HISTORY_FRAMES`] decided frames, oldest first once full.
     history: Vec<usize>,
     /// The traced-back tentative states, newest first.
@@ -73,6 +75,7 @@ impl<'m> StreamDecoder<'m> {
             back: vec![vec![0; n]; lag + 1],
             lag,
             frames: 0,
+            flushing: false,
             history: Vec::with_capacity(HISTORY_FRAMES),
             trace: Vec::with_capacity(lag),
             window: Vec::with_capacity(window),
@@ -123,18 +126,25 @@ impl<'m> StreamDecoder<'m> {
         Some(self.decide())
     }
 
-    /// The rest of the stream after its last frame: the frames still within the lag, decided
-    /// along the best path ending at the last frame (as whole-utterance recognition would),
-    /// oldest first. The decoder then starts a new stream.
-    pub fn finish(&mut self, mut emit: impl FnMut(Angles)) {
-        let pending = self.lag.min(self.frames as usize);
-        self.trace_back(pending);
-        for _ in 0..pending {
-            let Some(s) = self.trace.pop() else { break };
-            emit(self.settle(s));
+    /// The rest of the stream after its last frame, one frame per call, oldest first: the
+    /// frames still within the lag, decided along the best path ending at the last frame (as
+    /// whole-utterance recognition would). `None` once they are all out; the next push starts
+    /// a new stream.
+    pub fn finish(&mut self) -> Option<Angles> {
+        if !self.flushing {
+            let pending = self.lag.min(self.frames as usize);
+            self.trace_back(pending);
+            self.flushing = true;
         }
-        self.frames = 0;
-        self.history.clear();
+        match self.trace.pop() {
+            Some(s) => Some(self.settle(s)),
+            None => {
+                self.flushing = false;
+                self.frames = 0;
+                self.history.clear();
+                None
+            }
+        }
     }
 
     /// The best path's states of the last `count` frames into `trace`, newest first; returns
@@ -226,7 +236,9 @@ mod tests {
                 classes.push(d.last_decided().expect("decided").0);
             }
         }
-        d.finish(|a| angles.push(a));
+        while let Some(a) = d.finish() {
+            angles.push(a);
+        }
         (angles, classes)
     }
 
@@ -288,7 +300,9 @@ mod tests {
             for f in &x {
                 out += usize::from(d.push(f).is_some());
             }
-            d.finish(|_| out += 1);
+            while d.finish().is_some() {
+                out += 1;
+            }
         });
         assert_eq!(out, x.len());
     }
