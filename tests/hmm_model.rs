@@ -129,6 +129,34 @@ fn an_hmm_model_is_trained_and_drives_predict_speak_and_listen() {
         .fold(0.0, f64::max);
     let range = (0..3).map(spread).fold(0.0, f64::max);
     assert!(worst <= range, "live {worst} vs a range of {range}");
+    // A shorter lag, as asked; a network has none to set.
+    let err = ok(&[
+        "listen",
+        "--input",
+        s(&pcm),
+        "--sim",
+        "--model",
+        s(&model),
+        "--hmm-lag",
+        "10",
+    ]);
+    assert!(
+        err.contains("then 10 frames of trajectory-HMM decoder lag"),
+        "{err}"
+    );
+    let err = refused(&["listen", "--input", s(&pcm), "--sim", "--hmm-lag", "10"]);
+    assert!(err.contains("--hmm-lag: the model is a network"), "{err}");
+    let err = refused(&[
+        "listen",
+        "--input",
+        s(&pcm),
+        "--sim",
+        "--model",
+        s(&model),
+        "--hmm-lag",
+        "501",
+    ]);
+    assert!(err.contains("--hmm-lag must be 0..=500 frames"), "{err}");
 
     // What an HMM file cannot do is refused, not ignored.
     let err = refused(&[

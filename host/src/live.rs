@@ -30,15 +30,6 @@ pub fn smoothing_frames(model: &Predictor) -> usize {
     }
 }
 
-/// Frames between a feature frame and the model's decision on it: the HMM decoder's lag, 0 for
-/// a network.
-pub fn decision_lag_frames(model: &Predictor) -> usize {
-    match model {
-        Predictor::Network(_) => 0,
-        Predictor::Hmm(_) => DEFAULT_LAG_FRAMES,
-    }
-}
-
 /// The model stage, frame by frame.
 enum Engine<'m> {
     /// The network, its causal moving average and neck.
@@ -55,7 +46,7 @@ enum Engine<'m> {
 }
 
 impl<'m> Engine<'m> {
-    fn new(model: &'m Predictor) -> Self {
+    fn new(model: &'m Predictor, hmm_lag_frames: usize) -> Self {
         match model {
             Predictor::Network(m) => Self::Network {
                 model: m,
@@ -65,9 +56,7 @@ impl<'m> Engine<'m> {
                 width: smoothing_frames(model),
                 neck: m.neck.map(|n| Neck::new(n, m.rest())),
             },
-            Predictor::Hmm(h) => {
-                Self::Hmm(Box::new(StreamDecoder::new(&h.system, DEFAULT_LAG_FRAMES)))
-            }
+            Predictor::Hmm(h) => Self::Hmm(Box::new(StreamDecoder::new(&h.system, hmm_lag_frames))),
         }
     }
 
@@ -99,6 +88,14 @@ impl<'m> Engine<'m> {
                 })
             }
             Self::Hmm(d) => d.push(features),
+        }
+    }
+
+    /// Frames between a feature frame and the decision on it (0 for a network).
+    fn lag_frames(&self) -> usize {
+        match self {
+            Self::Network { .. } => 0,
+            Self::Hmm(d) => d.lag_frames(),
         }
     }
 
@@ -160,12 +157,25 @@ pub struct LiveTargets<'m> {
 
 impl<'m> LiveTargets<'m> {
     /// The pipeline over `source` with `model`; `keep_predictions` records every frame's
-    /// output (for tests and `--targets-out`).
+    /// output (for tests and `--targets-out`). An HMM decides each frame
+    /// [`DEFAULT_LAG_FRAMES`] after it.
     pub fn new(
         source: Source,
         model: &'m Predictor,
         keep_predictions: bool,
     ) -> Result<Self, LiveError> {
+        Self::with_lag(source, model, keep_predictions, DEFAULT_LAG_FRAMES)
+    }
+
+    /// As [`LiveTargets::new`], an HMM deciding each frame `hmm_lag_frames` after it (a
+    /// network ignores it: it decides every frame as it arrives).
+    pub fn with_lag(
+        source: Source,
+        model: &'m Predictor,
+        keep_predictions: bool,
+        hmm_lag_frames: usize,
+    ) -> Result<Self, LiveError> {
+        let engine = Engine::new(model, hmm_lag_frames);
         let resampler = if source.rate == crate::audio::MODEL_RATE_HZ {
             None
         } else {
@@ -177,11 +187,11 @@ impl<'m> LiveTargets<'m> {
             features: FeatureStream::new(model.features())?,
             raw: Vec::with_capacity(chunk),
             resampled: Vec::with_capacity(2 * chunk),
-            engine: Engine::new(model),
+            speech_ring: vec![false; engine.lag_frames() + 1],
+            engine,
             flushed: false,
             latest: [0.0; 3],
             speech: false,
-            speech_ring: vec![false; decision_lag_frames(model) + 1],
             gate: SpeechGate::default(),
             end_s: f64::INFINITY,
             keep_predictions,
@@ -193,6 +203,12 @@ impl<'m> LiveTargets<'m> {
             },
             source,
         })
+    }
+
+    /// Frames between a feature frame and the model's decision on it: the HMM decoder's lag,
+    /// 0 for a network.
+    pub fn lag_frames(&self) -> usize {
+        self.engine.lag_frames()
     }
 
     /// Samples dropped because the pipeline fell behind.

@@ -7,7 +7,9 @@ use super::connect::{Target, connect};
 use anyhow::{Context, Result, bail};
 use nod::audio::capture::{from_reader, microphone};
 use nod::bus::control::{Plan, WallClock, run_with};
-use nod::live::{LiveTargets, decision_lag_frames};
+use nod::hmm::stream::{DEFAULT_LAG_FRAMES, MAX_LAG_FRAMES};
+use nod::live::LiveTargets;
+use nod::model::Predictor;
 use nod::motion::Trajectory;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -31,9 +33,13 @@ pub struct Args {
     #[command(flatten)]
     target: Target,
     /// Model file, a network or a trajectory-HMM system (default: the bundled live model,
-    /// prosody bank without lookahead). An HMM decides each frame 50 frames (0.5 s) late.
+    /// prosody bank without lookahead). An HMM decides each frame --hmm-lag frames late.
     #[arg(long)]
     model: Option<PathBuf>,
+    /// Frames a trajectory-HMM model waits before deciding a frame (latency against agreement
+    /// with whole-utterance recognition: BENCHMARKS.md); default 50 (0.5 s).
+    #[arg(long, value_name = "FRAMES")]
+    hmm_lag: Option<usize>,
     /// Stop after this many seconds (default: at the end of the input, or Ctrl-C).
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
@@ -46,6 +52,16 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<()> {
     let (robot, dest) = args.target.resolve()?;
     let model = nod::model::load_or(args.model.as_deref(), nod::model::Bundled::Live)?;
+    let hmm_lag = match (&model, args.hmm_lag) {
+        (Predictor::Network(_), Some(_)) => bail!(
+            "--hmm-lag: the model is a network, which decides every frame as it arrives (the lag \
+             is for trajectory-HMM models)"
+        ),
+        (_, Some(lag)) if lag > MAX_LAG_FRAMES => {
+            bail!("--hmm-lag must be 0..={MAX_LAG_FRAMES} frames, not {lag}")
+        }
+        (_, lag) => lag.unwrap_or(DEFAULT_LAG_FRAMES),
+    };
     if !(8_000..=192_000).contains(&args.rate) {
         bail!("--rate must be 8000..=192000 Hz, not {}", args.rate);
     }
@@ -59,7 +75,7 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         microphone(args.audio_device.as_deref())?
     };
-    let mut live = LiveTargets::new(source, &model, args.targets_out.is_some())?;
+    let mut live = LiveTargets::with_lag(source, &model, args.targets_out.is_some(), hmm_lag)?;
     let empty = Trajectory::default();
     let plan = Plan::for_robot(&robot, &empty);
     let stop = Arc::new(AtomicBool::new(false));
@@ -88,7 +104,7 @@ pub fn run(args: &Args) -> Result<()> {
             c.path.as_str()
         },
         model.features().lookahead_frames(),
-        match decision_lag_frames(&model) {
+        match live.lag_frames() {
             0 => String::new(),
             lag => format!(", then {lag} frames of {} decoder lag", model.kind()),
         }

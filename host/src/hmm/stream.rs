@@ -22,6 +22,8 @@ pub const HISTORY_FRAMES: usize = 100;
 /// The decoder's default lag, frames (see the README's HMM section for how the lag trades
 /// latency against agreement with whole-utterance recognition).
 pub const DEFAULT_LAG_FRAMES: usize = 50;
+/// The longest lag `nod listen` accepts, frames (5 s).
+pub const MAX_LAG_FRAMES: usize = 500;
 
 /// The fixed-lag decoder.
 pub struct StreamDecoder<'m> {
