@@ -1,0 +1,122 @@
+//! A lead for the default model (issue 14), re-measurable with one command:
+//!
+//! ```sh
+//! cargo run --release --example blend_search -- ../shared/corpus
+//! ```
+//!
+//! Per leave-one-speaker-out fold, two ridge readouts (balanced over clips, as
+//! `nod train --linear`): one on the prosody features (λ 1, the default model's), one on the
+//! paper's low-latency features (λ 10); their raw outputs are blended, w · prosody +
+//! (1 − w) · paper, and go through a neck (the default, or a higher pause gain). Every input
+//! has at most 100 ms of lookahead. The speakers (sorted by name) are split in halves as
+//! `model_search` does: read the odd half's figures as the report, the even half's as tuning.
+
+use nod::corpus::{self, Clip, LoadOptions};
+use nod::eval::metrics::{Reference, Scores, average, score, standard_error};
+use nod::features::FeatureConfig;
+use nod::model::Model;
+use nod::model::neck::{Neck, NeckConfig};
+use nod::model::ridge::fit;
+use nod::model::train::TrainConfig;
+
+/// Shares of the prosody readout in the blend.
+const W: [f32; 7] = [1.0, 0.8, 0.6, 0.4, 0.3, 0.2, 0.0];
+/// Pause gains of the neck.
+const PAUSE_GAINS: [f32; 2] = [0.2, 0.8];
+
+fn line(name: &str, s: &[Scores]) -> String {
+    let (m, e) = (average(s), standard_error(s));
+    let f = |v: Option<f64>| v.map_or("—".into(), |x| format!("{x:.3}"));
+    format!(
+        "{name:<26} sync {}±{}  r_pitch {}  beat {}  amp {}  H_speed {}  H_accel {}  still {}",
+        f(m.sync_gain),
+        f(e.sync_gain),
+        f(m.r[0]),
+        f(m.beat_gain),
+        f(m.amplitude_ratio),
+        f(m.hellinger_speed),
+        f(m.hellinger_accel),
+        f(m.stillness_ratio)
+    )
+}
+
+fn load(dir: &str, features: FeatureConfig) -> corpus::Corpus {
+    let mut opts = LoadOptions::default();
+    opts.features = features;
+    corpus::load(std::path::Path::new(dir), &opts).unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(1);
+    })
+}
+
+fn readout(clips: &[&Clip], lambda: f64, features: &FeatureConfig) -> Model {
+    let fitted = fit(clips, lambda).expect("ridge fit");
+    Model::from_trained(fitted, features, "", "", TrainConfig::default())
+}
+
+fn main() {
+    let Some(dir) = std::env::args().nth(1) else {
+        eprintln!("usage: blend_search CORPUS_DIR");
+        std::process::exit(2);
+    };
+    let (pf, mf) = (FeatureConfig::prosody(), FeatureConfig::low_latency());
+    let (pc, mc) = (load(&dir, pf.clone()), load(&dir, mf.clone()));
+    let mut speakers: Vec<&str> = pc.clips.iter().map(|c| c.speaker.as_str()).collect();
+    speakers.sort_unstable();
+    speakers.dedup();
+    let refs: Vec<Reference<'_>> = (pc.clips.iter())
+        .map(|c| Reference::new(&c.angles, &c.valid, &c.log_energy, &c.audio, [1.0; 3]))
+        .collect();
+    // scores[pause gain][w][half]
+    let mut scores = vec![vec![[Vec::new(), Vec::new()]; W.len()]; PAUSE_GAINS.len()];
+    for (i, who) in speakers.iter().enumerate() {
+        let held_out = |c: &&Clip| c.speaker != *who;
+        let prosody = readout(
+            &pc.clips.iter().filter(held_out).collect::<Vec<_>>(),
+            1.0,
+            &pf,
+        );
+        let paper = readout(
+            &mc.clips.iter().filter(held_out).collect::<Vec<_>>(),
+            10.0,
+            &mf,
+        );
+        for ((p, m), r) in pc.clips.iter().zip(&mc.clips).zip(&refs) {
+            if p.speaker != *who {
+                continue;
+            }
+            assert_eq!(p.name, m.name, "both corpora list the clips in one order");
+            let (a, b) = (prosody.predict(&p.features), paper.predict(&m.features));
+            for (g, &pause_gain) in PAUSE_GAINS.iter().enumerate() {
+                let neck = NeckConfig {
+                    pause_gain,
+                    ..NeckConfig::DEFAULT
+                };
+                for (k, &w) in W.iter().enumerate() {
+                    // The two front ends may differ by a frame at the end: the last one holds.
+                    let blend: Vec<[f32; 3]> = (0..a.len())
+                        .map(|t| {
+                            let bt = b[t.min(b.len().saturating_sub(1))];
+                            std::array::from_fn(|j| w * a[t][j] + (1.0 - w) * bt[j])
+                        })
+                        .collect();
+                    let out = Neck::apply(neck, prosody.rest(), &blend, &p.features);
+                    scores[g][k][i % 2].push(score(&out, r, 1));
+                }
+            }
+        }
+    }
+    for half in [1, 0] {
+        println!(
+            "\n{} half (speakers {}):",
+            ["tuning", "report"][half],
+            ["0, 2, 4, …", "1, 3, 5, …"][half]
+        );
+        for (g, gain) in PAUSE_GAINS.iter().enumerate() {
+            for (k, w) in W.iter().enumerate() {
+                let name = format!("w {w} pause gain {gain}");
+                println!("{}", line(&name, &scores[g][k][half]));
+            }
+        }
+    }
+}
