@@ -158,6 +158,33 @@ fn an_hmm_model_is_trained_and_drives_predict_speak_and_listen() {
     ]);
     assert!(err.contains("--hmm-lag must be 0..=500 frames"), "{err}");
 
+    // The library's live pipeline: each decided frame goes out with its own speech flag, not
+    // the flag of the frame 50 frames newer.
+    // The speech between a second of silence either side, so the flag changes.
+    let silence = vec![0i16; 16_000];
+    let padded: Vec<i16> = [&silence[..], &sample_i16(), &silence[..]].concat();
+    let samples: Vec<f32> = padded.iter().map(|&v| f32::from(v) / 32768.0).collect();
+    let padded_frames = extract(&samples, &loaded.features).expect("features");
+    let mut gate = nod::features::prosody::SpeechGate::default();
+    let want: Vec<bool> = (padded_frames.iter())
+        .map(|f| gate.push(f.log_energy).0)
+        .collect();
+    let predictor = nod::model::Predictor::Hmm(loaded.clone());
+    let bytes: Vec<u8> = padded.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let source = nod::audio::capture::from_reader(std::io::Cursor::new(bytes), 16_000);
+    let mut targets = nod::live::LiveTargets::new(source, &predictor, true).expect("pipeline");
+    let mut t = 0.0;
+    while (targets.stats.predictions.len() < want.len()) && t < 20.0 {
+        nod::bus::control::Targets::at(&mut targets, t);
+        t += 0.01;
+        std::thread::sleep(std::time::Duration::from_micros(50));
+    }
+    assert_eq!(targets.stats.speech, want, "each frame's own speech flag");
+    assert!(
+        want.iter().any(|&s| s) && want.iter().any(|&s| !s),
+        "speech and pauses"
+    );
+
     // What an HMM file cannot do is refused, not ignored.
     let err = refused(&[
         "predict",

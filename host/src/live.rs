@@ -131,6 +131,8 @@ pub struct LiveStats {
     pub predictions: Vec<(u64, [f32; 3])>,
     /// Frames the model has decided (behind [`LiveStats::frames`] by an HMM decoder's lag).
     pub decided: u64,
+    /// The speech flag that went out with each kept prediction.
+    pub speech: Vec<bool>,
 }
 
 /// Targets from live audio.
@@ -199,6 +201,7 @@ impl<'m> LiveTargets<'m> {
             stats: LiveStats {
                 hop_s: Vec::with_capacity(600 * 100),
                 predictions: Vec::with_capacity(if keep_predictions { 600 * 100 } else { 0 }),
+                speech: Vec::with_capacity(if keep_predictions { 600 * 100 } else { 0 }),
                 ..LiveStats::default()
             },
             source,
@@ -295,6 +298,7 @@ impl LiveTargets<'_> {
         if self.keep_predictions && self.stats.predictions.len() < self.stats.predictions.capacity()
         {
             self.stats.predictions.push((index, y));
+            self.stats.speech.push(self.speech);
         }
         self.stats.decided += 1;
     }
