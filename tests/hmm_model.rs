@@ -106,16 +106,9 @@ fn an_hmm_model_is_trained_and_drives_predict_speak_and_listen() {
     let pcm = d.join("speech.raw");
     std::fs::write(&pcm, raw).expect("raw");
     let targets = d.join("targets.csv");
-    let err = ok(&[
-        "listen",
-        "--input",
-        s(&pcm),
-        "--sim",
-        "--model",
-        s(&model),
-        "--targets-out",
-        s(&targets),
-    ]);
+    let listen = ["listen", "--input", s(&pcm), "--sim"];
+    let with_model = ["--model", s(&model)];
+    let err = ok(&[&listen[..], &with_model, &["--targets-out", s(&targets)]].concat());
     assert!(
         err.contains("then 50 frames of trajectory-HMM decoder lag"),
         "{err}"
@@ -130,37 +123,19 @@ fn an_hmm_model_is_trained_and_drives_predict_speak_and_listen() {
     let range = (0..3).map(spread).fold(0.0, f64::max);
     assert!(worst <= range, "live {worst} vs a range of {range}");
     // A shorter lag, as asked; a network has none to set.
-    let err = ok(&[
-        "listen",
-        "--input",
-        s(&pcm),
-        "--sim",
-        "--model",
-        s(&model),
-        "--hmm-lag",
-        "10",
-    ]);
+    let err = ok(&[&listen[..], &with_model, &["--hmm-lag", "10"]].concat());
     assert!(
         err.contains("then 10 frames of trajectory-HMM decoder lag"),
         "{err}"
     );
-    let err = refused(&["listen", "--input", s(&pcm), "--sim", "--hmm-lag", "10"]);
+    let err = refused(&[&listen[..], &["--hmm-lag", "10"]].concat());
     assert!(err.contains("--hmm-lag: the model is a network"), "{err}");
-    let err = refused(&[
-        "listen",
-        "--input",
-        s(&pcm),
-        "--sim",
-        "--model",
-        s(&model),
-        "--hmm-lag",
-        "501",
-    ]);
+    let err = refused(&[&listen[..], &with_model, &["--hmm-lag", "501"]].concat());
     assert!(err.contains("--hmm-lag must be 0..=500 frames"), "{err}");
 
     // The library's live pipeline: each decided frame goes out with its own speech flag, not
-    // the flag of the frame 50 frames newer.
-    // The speech between a second of silence either side, so the flag changes.
+    // the flag of the frame 50 frames newer; the speech has a second of silence either side,
+    // so the flag changes.
     let silence = vec![0i16; 16_000];
     let padded: Vec<i16> = [&silence[..], &sample_i16(), &silence[..]].concat();
     let samples: Vec<f32> = padded.iter().map(|&v| f32::from(v) / 32768.0).collect();
@@ -172,14 +147,17 @@ fn an_hmm_model_is_trained_and_drives_predict_speak_and_listen() {
     let predictor = nod::model::Predictor::Hmm(loaded.clone());
     let bytes: Vec<u8> = padded.iter().flat_map(|v| v.to_le_bytes()).collect();
     let source = nod::audio::capture::from_reader(std::io::Cursor::new(bytes), 16_000);
-    let mut targets = nod::live::LiveTargets::new(source, &predictor, true).expect("pipeline");
+    let mut live_targets = nod::live::LiveTargets::new(source, &predictor, true).expect("pipeline");
     let mut t = 0.0;
-    while (targets.stats.predictions.len() < want.len()) && t < 20.0 {
-        nod::bus::control::Targets::at(&mut targets, t);
+    while (live_targets.stats.predictions.len() < want.len()) && t < 20.0 {
+        nod::bus::control::Targets::at(&mut live_targets, t);
         t += 0.01;
         std::thread::sleep(std::time::Duration::from_micros(50));
     }
-    assert_eq!(targets.stats.speech, want, "each frame's own speech flag");
+    assert_eq!(
+        live_targets.stats.speech, want,
+        "each frame's own speech flag"
+    );
     assert!(
         want.iter().any(|&s| s) && want.iter().any(|&s| !s),
         "speech and pauses"
