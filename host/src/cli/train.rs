@@ -59,7 +59,7 @@ pub struct Args {
     #[arg(short, long, default_value = "nod-model.json")]
     output: PathBuf,
     /// Epoch limit.
-    #[arg(long, default_value_t = 3000)]
+    #[arg(long, default_value_t = TrainConfig::default().epochs)]
     epochs: usize,
     /// Seed for initialisation and the validation split.
     #[arg(long, default_value_t = 1)]
@@ -68,7 +68,7 @@ pub struct Args {
     #[arg(long)]
     paper: bool,
     /// Hidden units.
-    #[arg(long, default_value_t = 80)]
+    #[arg(long, default_value_t = TrainConfig::default().hidden)]
     hidden: usize,
     /// No hidden layer: a linear readout fitted in closed form (ridge regression balanced over
     /// clips); pair it with `--features prosody` or `prosody-live`.
@@ -195,11 +195,12 @@ fn training_clips<'c>(args: &Args, corpus: &'c Corpus) -> Vec<&'c Clip> {
 
 /// The network's options that mean nothing for a trajectory-HMM system, by flag, if given.
 fn network_only_flags(args: &Args) -> Vec<&'static str> {
+    let defaults = TrainConfig::default();
     let given = [
         (args.paper, "--paper"),
         (args.linear, "--linear"),
-        (args.hidden != 80, "--hidden"),
-        (args.epochs != 3000, "--epochs"),
+        (args.hidden != defaults.hidden, "--hidden"),
+        (args.epochs != defaults.epochs, "--epochs"),
         (args.neck_hz.is_some(), "--neck-hz"),
         (args.pause_gain.is_some(), "--pause-gain"),
         (args.no_neck, "--no-neck"),

@@ -97,14 +97,23 @@ pub const INSERTION_PENALTIES: [f64; 5] = [-20.0, -10.0, -5.0, 0.0, 5.0];
 /// (training clips only: the test clips never choose it).
 fn tune_insertion(sys: &mut System, l: &Labelling, train: &[&Clip], obs: &[Vec<Vec<f64>>]) {
     let mut best = (f64::MIN, 0.0);
-    let tuning: Vec<usize> = (0..train.len()).step_by(4).collect();
+    // Every fourth clip with its units (already labelled: the training clips are in `l`).
+    let tuning: Vec<(usize, Vec<labels::Unit>)> = (0..train.len())
+        .step_by(4)
+        .map(|i| {
+            let units = (l.units.iter())
+                .filter(|u| u.clip == train[i].name)
+                .cloned()
+                .collect();
+            (i, units)
+        })
+        .collect();
     for &p in &INSERTION_PENALTIES {
         sys.insertion_log = p;
         let sys = &*sys;
         let mut r = Recognition::default();
-        for c in parallel_map(&tuning, |&i| {
-            let path = sys.recognise(&obs[i]);
-            count(sys, &path, &labels::units_of(&[train[i]], l))
+        for c in parallel_map(&tuning, |(i, units)| {
+            count(sys, &sys.recognise(&obs[*i]), units)
         }) {
             r.add(&c);
         }

@@ -77,18 +77,8 @@ pub(crate) struct Densities {
 impl Densities {
     /// `model`'s densities, each dimension weighted by `weights` (all 1 if empty).
     pub(crate) fn new(model: &Hmm, weights: &[f64]) -> Self {
-        let w = |d: usize| weights.get(d).copied().unwrap_or(1.0);
         let (norm, scale) = (model.vars.iter())
-            .map(|v| {
-                let norm: f64 = (0..v.len())
-                    .filter(|&d| w(d) != 0.0)
-                    .map(|d| -0.5 * w(d) * (std::f64::consts::TAU * v[d]).ln())
-                    .sum();
-                let scale = (0..v.len())
-                    .map(|d| if w(d) == 0.0 { 0.0 } else { -0.5 * w(d) / v[d] })
-                    .collect();
-                (norm, scale)
-            })
+            .map(|v| Self::constants(v, weights))
             .unzip();
         Self {
             norm,
@@ -97,13 +87,36 @@ impl Densities {
         }
     }
 
+    /// One state's constants from its variances: Σ_d −½ w_d ln(2π v_d), and −½ w_d / v_d per
+    /// dimension.
+    fn constants(var: &[f64], weights: &[f64]) -> (f64, Vec<f64>) {
+        let w = |d: usize| weights.get(d).copied().unwrap_or(1.0);
+        let norm = (0..var.len())
+            .filter(|&d| w(d) != 0.0)
+            .map(|d| -0.5 * w(d) * (std::f64::consts::TAU * var[d]).ln())
+            .sum();
+        let scale = (0..var.len())
+            .map(|d| {
+                if w(d) == 0.0 {
+                    0.0
+                } else {
+                    -0.5 * w(d) / var[d]
+                }
+            })
+            .collect();
+        (norm, scale)
+    }
+
+    /// The weighted squared distance term of `x` from `mean`, scaled per dimension.
+    fn quadratic(scale: &[f64], mean: &[f64], x: &[f64]) -> f64 {
+        (0..x.len())
+            .map(|d| scale[d] * (x[d] - mean[d]) * (x[d] - mean[d]))
+            .sum()
+    }
+
     /// Log-density of `x` in state `s`.
     pub(crate) fn log_density(&self, s: usize, x: &[f64]) -> f64 {
-        let (m, k) = (&self.means[s], &self.scale[s]);
-        self.norm[s]
-            + (0..x.len())
-                .map(|d| k[d] * (x[d] - m[d]) * (x[d] - m[d]))
-                .sum::<f64>()
+        self.norm[s] + Self::quadratic(&self.scale[s], &self.means[s], x)
     }
 }
 
@@ -186,7 +199,8 @@ impl Hmm {
 
     /// Log-density of `x` in state `s`, each dimension weighted by `weights` (all 1 if empty).
     pub fn log_emission(&self, s: usize, x: &[f64], weights: &[f64]) -> f64 {
-        Densities::new(self, weights).log_density(s, x)
+        let (norm, scale) = Densities::constants(&self.vars[s], weights);
+        norm + Densities::quadratic(&scale, &self.means[s], x)
     }
 
     fn log_b(&self, xs: &[Vec<f64>], weights: &[f64]) -> Vec<Vec<f64>> {
