@@ -27,6 +27,8 @@ pub struct Chain<'a> {
 struct Link {
     model: usize,
     state: usize,
+    /// The model's last state (moving on leaves the model).
+    last: bool,
     stay: f64,
     advance: f64,
 }
@@ -47,6 +49,7 @@ fn links(models: &[Hmm], chain: &Chain<'_>) -> Vec<Link> {
                 Link {
                     model: m,
                     state: s,
+                    last: s + 1 == n,
                     stay: h.trans[s][s].ln(),
                     advance: on.ln(),
                 }
@@ -123,7 +126,6 @@ pub fn accumulate(models: &[Hmm], chain: &Chain<'_>, stats: &mut [Stats]) -> Opt
                 st.obs[l.state][d] += g * x;
                 st.obs2[l.state][d] += g * x * x;
             }
-            let next = models[l.model].states();
             if t + 1 < len {
                 let stay = (alpha[t][k] + l.stay + b(t + 1, k) + beta[t + 1][k] - total).exp();
                 st.trans[l.state][l.state] += stay;
@@ -131,7 +133,7 @@ pub fn accumulate(models: &[Hmm], chain: &Chain<'_>, stats: &mut [Stats]) -> Opt
                     let on = (alpha[t][k] + l.advance + b(t + 1, k + 1) + beta[t + 1][k + 1]
                         - total)
                         .exp();
-                    if l.state + 1 < next {
+                    if !l.last {
                         st.trans[l.state][l.state + 1] += on;
                     } else {
                         st.exit[l.state] += on;
