@@ -100,11 +100,7 @@ fn the_official_sdk_drives_the_simulated_head_through_the_pty() {
     }
     assert!(log.contains("stopped after 1.00 s simulated"), "{log}");
     let csv = std::fs::read_to_string(&telemetry).expect("telemetry written");
-    let rows: Vec<Vec<f64>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().expect("number")).collect())
-        .collect();
+    let (_, rows) = support::parse_csv(&csv);
     assert!(rows.len() >= 100, "{} telemetry rows", rows.len());
     let last = rows.last().expect("rows");
     // yaw: goal 2048 - 228 ticks on the default (normal) mount = -20.04°.

@@ -263,11 +263,7 @@ fn nod_speak_with_no_robot_drives_the_simulated_head_and_prints_a_summary() {
         "{err}"
     );
     let csv = std::fs::read_to_string(&telemetry).expect("telemetry");
-    let rows: Vec<Vec<f64>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().expect("number")).collect())
-        .collect();
+    let (_, rows) = support::parse_csv(&csv);
     let moved = rows.iter().map(|r| r[5].abs()).fold(0.0f64, f64::max);
     assert!(moved > 1.0, "the simulated head turned: peak yaw {moved}°");
     let last = rows.last().expect("rows");
@@ -428,13 +424,7 @@ fn ctrl_c_on_nod_speak_eases_out_and_exits_cleanly() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("(interrupted)"), "{err}");
     let csv = std::fs::read_to_string(dir.path().join("t.csv")).expect("telemetry");
-    let last: Vec<f64> = csv
-        .lines()
-        .last()
-        .expect("rows")
-        .split(',')
-        .map(|x| x.parse().expect("number"))
-        .collect();
+    let last: Vec<f64> = support::parse_csv(&csv).1.pop().expect("rows");
     assert!(
         last[1..4].iter().all(|a| a.abs() < 0.1),
         "eased to neutral: {last:?}"

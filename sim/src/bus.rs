@@ -79,11 +79,28 @@ impl Bus {
         if f.instruction == ins::STATUS {
             return; // another device's reply on the wire
         }
-        if (f.id, f.instruction) == (BROADCAST_ID, ins::FAST_SYNC_READ) {
-            self.fast_sync_read(p, out);
-            return;
+        match (f.id, f.instruction) {
+            (BROADCAST_ID, ins::FAST_SYNC_READ) => {
+                let (a, len) = (u16_at(p, 0), u16_at(p, 2));
+                let ids = p.get(4..).unwrap_or_default();
+                let records: Vec<(u8, u16, u16)> = match (a, len) {
+                    (Some(a), Some(len)) => ids.iter().map(|&id| (id, a, len)).collect(),
+                    _ => Vec::new(),
+                };
+                self.fast_read(&records, out);
+                return;
+            }
+            (BROADCAST_ID, ins::FAST_BULK_READ) => {
+                let records: Vec<(u8, u16, u16)> = p
+                    .chunks_exact(5)
+                    .filter_map(|r| Some((r[0], u16_at(r, 1)?, u16_at(r, 3)?)))
+                    .collect();
+                self.fast_read(&records, out);
+                return;
+            }
+            _ => {}
         }
-        let order: Vec<u8> = match (f.id, f.instruction) {
+        let mut order: Vec<u8> = match (f.id, f.instruction) {
             (BROADCAST_ID, ins::SYNC_READ) => p.get(4..).unwrap_or_default().to_vec(),
             (BROADCAST_ID, ins::BULK_READ) => p.chunks_exact(5).map(|r| r[0]).collect(),
             (BROADCAST_ID, _) => {
@@ -93,13 +110,20 @@ impl Bus {
             }
             (id, _) => vec![id],
         };
+        dedup_keeping_order(&mut order);
         for id in order {
-            if let Some(s) = self.servo_mut(id) {
-                let before = out.len();
-                s.handle(f, p, out);
-                if out.len() > before {
-                    self.reply_ends.push((id, out.len()));
+            // Every servo with this ID acts on the packet; their replies overlap on the wire.
+            let mut replies = Vec::new();
+            for s in self.servos.iter_mut().filter(|s| s.id() == id) {
+                let mut r = Vec::new();
+                s.handle(f, p, &mut r);
+                if !r.is_empty() {
+                    replies.push(r);
                 }
+            }
+            if let Some(reply) = collide(replies) {
+                out.extend_from_slice(&reply);
+                self.reply_ends.push((id, out.len()));
             }
         }
         let mut wrote_goal = false;
@@ -109,16 +133,16 @@ impl Bus {
         self.goal_packets += u64::from(wrote_goal);
     }
 
-    /// Fast Sync Read: the listed servos answer together in one status packet from the
-    /// broadcast ID, each adding `error, id, data` and a CRC of the packet so far; the last
-    /// servo's CRC is the packet's. As on real servos, this packet is not byte-stuffed.
-    fn fast_sync_read(&mut self, p: &[u8], out: &mut Vec<u8>) {
-        let ids = p.get(4..).unwrap_or_default().to_vec();
-        let parts: Vec<(u8, u8, Vec<u8>)> = ids
+    /// Fast Sync / Fast Bulk Read: the listed servos (`id`, address, length) answer together
+    /// in one status packet from the broadcast ID, each adding `error, id, data` and a CRC of
+    /// the packet so far; the last servo's CRC is the packet's. As on real servos, this
+    /// packet is not byte-stuffed.
+    fn fast_read(&mut self, records: &[(u8, u16, u16)], out: &mut Vec<u8>) {
+        let parts: Vec<(u8, u8, Vec<u8>)> = records
             .iter()
-            .filter_map(|&id| {
+            .filter_map(|&(id, a, len)| {
                 let s = self.servo_mut(id)?;
-                s.fast_read(p).map(|(e, d)| (e, id, d))
+                s.fast_read(a, len).map(|(e, d)| (e, id, d))
             })
             .collect();
         if parts.is_empty() {
@@ -141,4 +165,31 @@ impl Bus {
         }
         self.reply_ends.push((BROADCAST_ID, out.len()));
     }
+}
+
+fn u16_at(p: &[u8], i: usize) -> Option<u16> {
+    Some(u16::from_le_bytes([*p.get(i)?, *p.get(i + 1)?]))
+}
+
+/// Removes repeated IDs (a Sync Read listing one twice gets one reply).
+fn dedup_keeping_order(ids: &mut Vec<u8>) {
+    let mut seen = [false; 256];
+    ids.retain(|&id| !std::mem::replace(&mut seen[usize::from(id)], true));
+}
+
+/// What the wire carries when several servos send at once: their bytes overlap, never in
+/// perfect step. The TTL bus idles high and a driven 0 wins, so each later reply is taken as
+/// starting one bit time after the first (each byte shifted up a bit, the start bit's 0
+/// coming in at bit 0) and ANDed with it; the result fails its framing or CRC, as real
+/// collisions do, even when the servos sent identical bytes.
+fn collide(replies: Vec<Vec<u8>>) -> Option<Vec<u8>> {
+    replies.into_iter().reduce(|mut a, b| {
+        if b.len() > a.len() {
+            a.resize(b.len(), 0xFF);
+        }
+        for (x, y) in a.iter_mut().zip(b.iter().map(|y| y << 1)) {
+            *x &= y;
+        }
+        a
+    })
 }

@@ -5,23 +5,38 @@ use crate::table::{self, Access, TABLE_BYTES, addr};
 use nod_core::protocol::{BROADCAST_ID, Frame, encode_status, instruction as ins};
 use nod_core::servo::Model;
 
-/// Status error codes (the reply's error byte).
+/// Status error codes (the reply's error byte), as Protocol 2.0's "Status Packet" section
+/// defines them.
 pub mod error {
-    /// Result fail.
+    /// Result fail: the instruction could not be carried out (Clear while moving, Action
+    /// with nothing registered).
     pub const RESULT_FAIL: u8 = 0x01;
-    /// Unknown instruction.
+    /// Undefined instruction.
     pub const INSTRUCTION: u8 = 0x02;
-    /// Data range (address outside the table).
+    /// A value outside the entry's own minimum/maximum (e.g. Operating Mode 2), or a goal
+    /// written while Bus Watchdog has fired ("Range Error", e-manual "Bus Watchdog (98)").
     pub const DATA_RANGE: u8 = 0x04;
-    /// Wrong parameter length.
+    /// Wrong parameter count, or a write covering part of an entry.
     pub const DATA_LENGTH: u8 = 0x05;
-    /// Value outside the entry's limits.
+    /// A goal beyond its limit entry (Goal Position outside Min/Max Position Limit, Goal
+    /// Velocity beyond ±Velocity Limit, Goal Current / PWM beyond their limits).
     pub const DATA_LIMIT: u8 = 0x06;
-    /// Read-only entry, or EEPROM while torque is on.
+    /// A read-only or undefined address, or EEPROM while torque is on.
     pub const ACCESS: u8 = 0x07;
     /// Bit set while Hardware Error Status is non-zero.
     pub const ALERT: u8 = 0x80;
 }
+
+/// How long a servo is silent after REBOOT, seconds. Not an e-manual figure (it gives
+/// none): nod's assumption, so that a client that does not wait for the servo to come back
+/// fails here as it would on a real bus.
+pub const BOOT_S: f64 = 0.5;
+
+/// Extended Position Mode's Goal Position range, ticks (e-manual "Goal Position (116)").
+const EXTENDED_GOAL_TICKS: i64 = 1_048_575;
+
+/// The Clear instruction's fixed parameters after its option byte (Protocol 2.0 "Clear").
+const CLEAR_KEY: [u8; 4] = [0x44, 0x58, 0x4C, 0x22];
 
 /// A simulated X-series servo.
 #[derive(Debug, Clone)]
@@ -33,6 +48,15 @@ pub struct Servo {
     /// Seconds since the last packet addressed to this servo (for Bus Watchdog).
     since_packet_s: f64,
     goal_written: bool,
+    /// Whether Goal Position holds a commanded value (written, or set by torque on) rather
+    /// than the factory 0.
+    commanded: bool,
+    /// Seconds of boot left after REBOOT (silent meanwhile).
+    boot_s: f64,
+    /// Milliseconds since power-on (Realtime Tick counts them modulo 32768).
+    uptime_ms: f64,
+    /// Whole turns taken off Present Position by Clear, ticks.
+    cleared_ticks: f64,
 }
 
 /// Where the servo's output shaft is (from the physics), in the servo's own ticks.
@@ -117,6 +141,10 @@ impl Servo {
             profile: Profile::at(2048.0),
             since_packet_s: 0.0,
             goal_written: false,
+            commanded: false,
+            boot_s: 0.0,
+            uptime_ms: 0.0,
+            cleared_ticks: 0.0,
         };
         s.table[usize::from(addr::ID)] = id;
         s
@@ -129,8 +157,26 @@ impl Servo {
 
     /// Raw value of the entry at `a` (sign-extended for 4-byte entries).
     pub fn get(&self, a: u16) -> i64 {
-        let Some(e) = table::entry(a) else { return 0 };
-        decode(a, &self.table[usize::from(a)..usize::from(a + e.size)])
+        let size = match (table::entry(a), table::indirect::address_slot(a)) {
+            (Some(e), _) => e.size,
+            (None, Some(_)) => 2,
+            (None, None) => return 0,
+        };
+        decode(a, &self.table[usize::from(a)..usize::from(a + size)])
+    }
+
+    /// Goal Position as a shaft position (without Homing Offset and Clear), ticks, if it
+    /// holds a commanded value (written by a host, or set by torque on); `None` while it
+    /// holds the factory value.
+    pub fn commanded_goal(&self) -> Option<f64> {
+        let offset = self.get(addr::HOMING_OFFSET) as f64 - self.cleared_ticks;
+        self.commanded
+            .then(|| self.get(addr::GOAL_POSITION) as f64 - offset)
+    }
+
+    /// True while the servo boots after REBOOT (it hears nothing).
+    pub fn booting(&self) -> bool {
+        self.boot_s > 0.0
     }
 
     /// Sets an entry directly (the simulation's side: present position, errors…).
@@ -154,6 +200,16 @@ impl Servo {
     /// zero with torque off.
     pub fn step(&mut self, dt: f64, shaft: Option<Shaft>) -> f64 {
         self.since_packet_s += dt;
+        self.boot_s = (self.boot_s - dt).max(0.0);
+        self.uptime_ms += dt * 1000.0;
+        self.set(addr::REALTIME_TICK, (self.uptime_ms as i64) % 32768);
+        // Present Position = actual position + Homing Offset (e-manual "Homing Offset
+        // (20)"), counted from where Clear last put it.
+        let offset = self.get(addr::HOMING_OFFSET) as f64 - self.cleared_ticks;
+        let shaft = shaft.map(|s| Shaft {
+            position_ticks: s.position_ticks + offset,
+            ..s
+        });
         self.run_watchdog();
         let shutdown = self.get(addr::SHUTDOWN) & self.get(addr::HARDWARE_ERROR_STATUS);
         if shutdown != 0 {
@@ -205,12 +261,17 @@ impl Servo {
             (shaft.velocity_ticks_per_s / per_unit).round() as i64,
         );
         self.set(addr::PRESENT_CURRENT, current.round() as i64);
+        // The drive's duty cycle, taken as proportional to the torque (full PWM Limit at
+        // stall): an approximation, without the back-EMF term.
+        let pwm = torque_nm / motor.stall_torque_nm * self.get(addr::PWM_LIMIT) as f64;
+        self.set(addr::PRESENT_PWM, pwm.round() as i64);
         torque_nm
     }
 
-    /// Bus Watchdog (e-manual): with torque on and a non-zero value, silence longer than
-    /// value × 20 ms stops the servo where it is and sets the register to -1 (0xFF), after
-    /// which Goal Position writes are refused until the host writes 0.
+    /// Bus Watchdog (e-manual "Bus Watchdog (98)"): with torque on and a non-zero value,
+    /// silence longer than value × 20 ms stops the servo where it is and sets the register to
+    /// -1 (0xFF), after which goal writes (PWM, Current, Velocity, Position) are refused with
+    /// a range error until the host writes 0.
     fn run_watchdog(&mut self) {
         let wd = self.get(addr::BUS_WATCHDOG);
         let torque_on = self.get(addr::TORQUE_ENABLE) == 1;
@@ -246,63 +307,141 @@ impl Servo {
         }
     }
 
-    /// Checks that writing `data` at `a` is allowed: whole entries, writable, in range.
+    /// Where a write of `data` at `a` lands: Indirect Data bytes are redirected to the
+    /// addresses their Indirect Address entries hold; consecutive addresses form one segment.
+    fn segments(&self, a: u16, data: &[u8]) -> Vec<(u16, Vec<u8>)> {
+        let mut out: Vec<(u16, Vec<u8>)> = Vec::new();
+        for (k, &b) in data.iter().enumerate() {
+            let at = a + k as u16;
+            let to = match table::indirect::data_slot(at) {
+                Some(n) => self.get(table::indirect::address_of(n)) as u16,
+                None => at,
+            };
+            match out.last_mut() {
+                Some((start, bytes)) if *start + bytes.len() as u16 == to => bytes.push(b),
+                _ => out.push((to, vec![b])),
+            }
+        }
+        out
+    }
+
+    /// Checks that writing `data` at `a` is allowed: the whole write, or nothing.
     fn check_write(&self, a: u16, data: &[u8]) -> Result<(), u8> {
-        let end = usize::from(a) + data.len();
-        if data.is_empty() || end > TABLE_BYTES {
+        if data.is_empty() {
             return Err(error::DATA_LENGTH);
         }
+        if usize::from(a) + data.len() > TABLE_BYTES {
+            return Err(error::ACCESS);
+        }
+        self.segments(a, data)
+            .iter()
+            .try_for_each(|(at, bytes)| self.check_segment(*at, bytes))
+    }
+
+    /// Checks a direct write: whole entries, writable, each value in its range and limits.
+    fn check_segment(&self, a: u16, data: &[u8]) -> Result<(), u8> {
+        let end = usize::from(a) + data.len();
         let torque = self.table[usize::from(addr::TORQUE_ENABLE)] != 0;
         let mut at = a;
         while usize::from(at) < end {
-            let e = table::entry(at).ok_or(error::DATA_RANGE)?;
+            let (size, access, eeprom, lo, hi) = match (table::entry(at), table::indirect::address_slot(at)) {
+                (Some(e), _) => (e.size, e.access, e.eeprom, e.min, e.max),
+                (None, Some(_)) => {
+                    let t = table::indirect::TARGETS;
+                    (2, Access::ReadWrite, false, *t.start(), *t.end())
+                }
+                (None, None) if table::ENTRIES.iter().any(|e| e.addr < at && at < e.addr + e.size) => {
+                    return Err(error::DATA_LENGTH);
+                }
+                (None, None) => return Err(error::ACCESS),
+            };
             let off = usize::from(at - a);
             let bytes = data
-                .get(off..off + usize::from(e.size))
+                .get(off..off + usize::from(size))
                 .ok_or(error::DATA_LENGTH)?;
-            if e.access == Access::Read || (e.eeprom && torque) {
+            if access == Access::Read || (eeprom && torque) {
                 return Err(error::ACCESS);
             }
             let v = decode(at, bytes);
-            if at == addr::GOAL_POSITION && self.watchdog_tripped() {
-                return Err(error::DATA_RANGE);
+            self.check_value(at, v, lo, hi)?;
+            at += size;
+        }
+        Ok(())
+    }
+
+    /// The value rules of one entry (e-manual, each entry's "Range").
+    fn check_value(&self, at: u16, v: i64, lo: i64, hi: i64) -> Result<(), u8> {
+        let goal = matches!(
+            at,
+            addr::GOAL_PWM | addr::GOAL_CURRENT | addr::GOAL_VELOCITY | addr::GOAL_POSITION
+        );
+        if goal && self.watchdog_tripped() {
+            return Err(error::DATA_RANGE);
+        }
+        if at == addr::OPERATING_MODE && !table::valid_operating_mode(v) {
+            return Err(error::DATA_RANGE);
+        }
+        if at == addr::GOAL_POSITION {
+            // Extended Position Mode ignores the position limits.
+            if self.get(addr::OPERATING_MODE) == 4 {
+                return if v.abs() <= EXTENDED_GOAL_TICKS {
+                    Ok(())
+                } else {
+                    Err(error::DATA_RANGE)
+                };
             }
-            let (lo, hi) = if at == addr::GOAL_POSITION {
-                (
-                    self.get(addr::MIN_POSITION_LIMIT),
-                    self.get(addr::MAX_POSITION_LIMIT),
-                )
+            let (min, max) = (
+                self.get(addr::MIN_POSITION_LIMIT),
+                self.get(addr::MAX_POSITION_LIMIT),
+            );
+            return if (min..=max).contains(&v) {
+                Ok(())
             } else {
-                (e.min, e.max)
+                Err(error::DATA_LIMIT)
             };
-            if v < lo || v > hi {
+        }
+        if let Some(&(_, limit)) = table::GOAL_LIMITS.iter().find(|g| g.0 == at) {
+            if v.abs() > self.get(limit) {
                 return Err(error::DATA_LIMIT);
             }
-            at += e.size;
+        }
+        if v < lo || v > hi {
+            return Err(error::DATA_RANGE);
         }
         Ok(())
     }
 
     fn write(&mut self, a: u16, data: &[u8]) -> Result<(), u8> {
         self.check_write(a, data)?;
+        for (at, bytes) in self.segments(a, data) {
+            self.write_segment(at, &bytes);
+        }
+        Ok(())
+    }
+
+    fn write_segment(&mut self, a: u16, data: &[u8]) {
         let was_on = self.get(addr::TORQUE_ENABLE) == 1;
         self.table[usize::from(a)..usize::from(a) + data.len()].copy_from_slice(data);
         let end = a + data.len() as u16;
-        if !was_on
-            && self.get(addr::TORQUE_ENABLE) == 1
-            && a <= addr::TORQUE_ENABLE
-            && end > addr::TORQUE_ENABLE
-        {
+        let covers = |x: u16| a <= x && end > x;
+        if !was_on && self.get(addr::TORQUE_ENABLE) == 1 && covers(addr::TORQUE_ENABLE) {
             // Torque on holds where the shaft is: no jump toward a stale goal.
-            let lo = self.get(addr::MIN_POSITION_LIMIT);
-            let hi = self.get(addr::MAX_POSITION_LIMIT);
-            let here = self.get(addr::PRESENT_POSITION).clamp(lo, hi);
+            let here = self.get(addr::PRESENT_POSITION);
+            let here = if self.get(addr::OPERATING_MODE) == 4 {
+                here
+            } else {
+                here.clamp(
+                    self.get(addr::MIN_POSITION_LIMIT),
+                    self.get(addr::MAX_POSITION_LIMIT),
+                )
+            };
             self.set(addr::GOAL_POSITION, here);
+            self.commanded = true;
         }
-        if a <= addr::GOAL_POSITION && end > addr::GOAL_POSITION {
+        if covers(addr::GOAL_POSITION) {
             self.goal_written = true;
+            self.commanded = true;
         }
-        Ok(())
     }
 
     /// True once since the last call that Goal Position was written (for lockstep clocks).
@@ -310,26 +449,78 @@ impl Servo {
         std::mem::take(&mut self.goal_written)
     }
 
-    fn read(&self, a: u16, len: u16) -> Result<&[u8], u8> {
-        let (a, len) = (usize::from(a), usize::from(len));
-        self.table
-            .get(a..a + len)
-            .filter(|_| len > 0)
-            .ok_or(error::DATA_RANGE)
+    /// `len` bytes from `a`; Indirect Data bytes read the address their Indirect Address
+    /// holds. Reserved bytes between entries read 0, as a block read across them does on a
+    /// real servo.
+    fn read(&self, a: u16, len: u16) -> Result<Vec<u8>, u8> {
+        if len == 0 {
+            return Err(error::DATA_LENGTH);
+        }
+        if usize::from(a) + usize::from(len) > TABLE_BYTES {
+            return Err(error::ACCESS);
+        }
+        Ok((a..a + len)
+            .map(|at| {
+                let from = match table::indirect::data_slot(at) {
+                    Some(n) => self.get(table::indirect::address_of(n)) as usize,
+                    None => usize::from(at),
+                };
+                self.table[from]
+            })
+            .collect())
     }
 
-    /// This servo's part of a Fast Sync Read (`None`: not listed, or silent): error byte and
-    /// data, to be joined into one packet by the bus.
-    pub fn fast_read(&mut self, p: &[u8]) -> Option<(u8, Vec<u8>)> {
-        let (a, len) = (u16_at(p, 0)?, u16_at(p, 2)?);
-        if !p.get(4..)?.contains(&self.id()) {
+    /// Whether Status Return Level lets this servo answer `instruction` (e-manual "Status
+    /// Return Level (68)": 0 answers PING only, 1 also the read instructions, 2 all).
+    fn answers(&self, instruction: u8) -> bool {
+        let read = matches!(
+            instruction,
+            ins::READ | ins::SYNC_READ | ins::BULK_READ | ins::FAST_SYNC_READ | ins::FAST_BULK_READ
+        );
+        match self.table[usize::from(addr::STATUS_RETURN_LEVEL)] {
+            0 => instruction == ins::PING,
+            1 => instruction == ins::PING || read,
+            _ => true,
+        }
+    }
+
+    /// This servo's part of a Fast Sync or Fast Bulk Read of `len` bytes at `a` (`None`:
+    /// booting, or Status Return Level 0): error byte and data, to be joined into one packet
+    /// by the bus.
+    pub fn fast_read(&mut self, a: u16, len: u16) -> Option<(u8, Vec<u8>)> {
+        if self.booting() {
             return None;
         }
         self.since_packet_s = 0.0;
+        if !self.answers(ins::FAST_SYNC_READ) {
+            return None;
+        }
         Some(match self.read(a, len) {
-            Ok(d) => (self.error_byte(0), d.to_vec()),
+            Ok(d) => (self.error_byte(0), d),
             Err(e) => (self.error_byte(e), vec![]),
         })
+    }
+
+    /// Clear (Protocol 2.0 "Clear", option 0x01): Present Position back within one turn
+    /// (0–4095), only while the servo stands still.
+    fn clear(&mut self, p: &[u8]) -> Result<(), u8> {
+        if p.len() != 5 || p[0] != 0x01 || p[1..] != CLEAR_KEY {
+            return Err(error::DATA_RANGE);
+        }
+        if self.get(addr::MOVING) != 0 {
+            return Err(error::RESULT_FAIL);
+        }
+        let turns = self.get(addr::PRESENT_POSITION).div_euclid(4096);
+        let ticks = (turns * 4096) as f64;
+        self.cleared_ticks += ticks;
+        self.profile.position -= ticks;
+        self.set(addr::GOAL_POSITION, self.get(addr::GOAL_POSITION) - turns * 4096);
+        self.set(addr::PRESENT_POSITION, self.get(addr::PRESENT_POSITION) - turns * 4096);
+        self.set(
+            addr::POSITION_TRAJECTORY,
+            self.get(addr::POSITION_TRAJECTORY) - turns * 4096,
+        );
+        Ok(())
     }
 
     /// Handles an instruction addressed to anyone; appends this servo's reply packet (if it
@@ -337,11 +528,17 @@ impl Servo {
     pub fn handle(&mut self, f: &Frame, p: &[u8], reply: &mut Vec<u8>) {
         let me = self.id();
         let unicast = f.id == me;
-        if !unicast && f.id != BROADCAST_ID {
+        if (!unicast && f.id != BROADCAST_ID) || self.booting() {
             return;
         }
         self.since_packet_s = 0.0;
-        let level = self.table[usize::from(addr::STATUS_RETURN_LEVEL)];
+        let read_reply = |s: &Self, a: Option<u16>, len: Option<u16>| match (a, len) {
+            (Some(a), Some(len)) => Some(match s.read(a, len) {
+                Ok(d) => (0, d),
+                Err(e) => (e, vec![]),
+            }),
+            _ => Some((error::DATA_LENGTH, vec![])),
+        };
         // What to answer: None = silence; Some((error, data)).
         let answer: Option<(u8, Vec<u8>)> = match f.instruction {
             ins::PING => {
@@ -349,14 +546,9 @@ impl Servo {
                 d.push(self.table[6]);
                 Some((0, d))
             }
-            ins::READ => match (u16_at(p, 0), u16_at(p, 2), p.len()) {
-                (Some(a), Some(len), 4) if unicast && level >= 1 => Some(match self.read(a, len) {
-                    Ok(d) => (0, d.to_vec()),
-                    Err(e) => (e, vec![]),
-                }),
-                (_, _, n) if unicast && level >= 1 && n != 4 => Some((error::DATA_LENGTH, vec![])),
-                _ => None,
-            },
+            ins::READ if unicast && p.len() == 4 => read_reply(self, u16_at(p, 0), u16_at(p, 2)),
+            ins::READ if unicast => Some((error::DATA_LENGTH, vec![])),
+            ins::READ => None,
             ins::WRITE | ins::REG_WRITE => {
                 let result = match u16_at(p, 0) {
                     None => Err(error::DATA_LENGTH),
@@ -366,7 +558,7 @@ impl Servo {
                         self.table[usize::from(addr::REGISTERED_INSTRUCTION)] = 1;
                     }),
                 };
-                (unicast && level == 2).then(|| (result.err().unwrap_or(0), vec![]))
+                unicast.then(|| (result.err().unwrap_or(0), vec![]))
             }
             ins::ACTION => {
                 let result = match self.registered.take() {
@@ -374,27 +566,43 @@ impl Servo {
                     None => Err(error::RESULT_FAIL),
                 };
                 self.table[usize::from(addr::REGISTERED_INSTRUCTION)] = 0;
-                (unicast && level == 2).then(|| (result.err().unwrap_or(0), vec![]))
+                unicast.then(|| (result.err().unwrap_or(0), vec![]))
             }
             ins::REBOOT => {
-                // RAM comes back with its defaults; EEPROM is kept.
+                // RAM comes back with its defaults; EEPROM is kept. The reply goes out
+                // before the servo goes quiet for its boot.
                 let fresh = table::defaults(self.model);
                 let ram = usize::from(addr::TORQUE_ENABLE)..TABLE_BYTES;
                 self.table[ram.clone()].copy_from_slice(&fresh[ram]);
                 self.registered = None;
-                (unicast && level == 2).then(|| (0, vec![]))
+                self.commanded = false;
+                self.boot_s = BOOT_S;
+                unicast.then(|| (0, vec![]))
             }
+            // Protocol 2.0 "Factory Reset": a broadcast with option 0xFF (reset everything,
+            // ID included) is not executed, or every servo would become ID 1.
+            ins::FACTORY_RESET if f.id == BROADCAST_ID && p.first() == Some(&0xFF) => None,
             ins::FACTORY_RESET => {
-                let keep_id = matches!(p.first(), Some(0x01 | 0x02));
-                let (id, baud) = (self.table[usize::from(addr::ID)], self.table[8]);
-                self.table = table::defaults(self.model);
-                if keep_id {
-                    self.table[usize::from(addr::ID)] = id;
-                }
-                if p.first() == Some(&0x02) {
-                    self.table[8] = baud;
-                }
-                (unicast && level == 2).then(|| (0, vec![]))
+                let option = p.first().copied();
+                let result = if matches!(option, Some(0x01 | 0x02 | 0xFF)) {
+                    let (id, baud) = (self.table[usize::from(addr::ID)], self.table[8]);
+                    self.table = table::defaults(self.model);
+                    if option != Some(0xFF) {
+                        self.table[usize::from(addr::ID)] = id;
+                    }
+                    if option == Some(0x02) {
+                        self.table[8] = baud;
+                    }
+                    self.commanded = false;
+                    Ok(())
+                } else {
+                    Err(error::DATA_RANGE)
+                };
+                unicast.then(|| (result.err().unwrap_or(0), vec![]))
+            }
+            ins::CLEAR => {
+                let result = self.clear(p);
+                unicast.then(|| (result.err().unwrap_or(0), vec![]))
             }
             ins::SYNC_WRITE => {
                 if let (Some(a), Some(len)) = (u16_at(p, 0), u16_at(p, 2)) {
@@ -405,24 +613,14 @@ impl Servo {
                 }
                 None
             }
-            ins::SYNC_READ => match (u16_at(p, 0), u16_at(p, 2)) {
-                (Some(a), Some(len)) if p[4..].contains(&me) => Some(match self.read(a, len) {
-                    Ok(d) => (0, d.to_vec()),
-                    Err(e) => (e, vec![]),
-                }),
-                _ => None,
-            },
-            ins::BULK_READ => {
-                p.chunks_exact(5)
-                    .find(|r| r[0] == me)
-                    .map(|r| match (u16_at(r, 1), u16_at(r, 3)) {
-                        (Some(a), Some(len)) => match self.read(a, len) {
-                            Ok(d) => (0, d.to_vec()),
-                            Err(e) => (e, vec![]),
-                        },
-                        _ => (error::DATA_LENGTH, vec![]),
-                    })
-            }
+            ins::SYNC_READ => p
+                .get(4..)
+                .filter(|ids| ids.contains(&me))
+                .and_then(|_| read_reply(self, u16_at(p, 0), u16_at(p, 2))),
+            ins::BULK_READ => p
+                .chunks_exact(5)
+                .find(|r| r[0] == me)
+                .and_then(|r| read_reply(self, u16_at(r, 1), u16_at(r, 3))),
             ins::BULK_WRITE => {
                 let mut rest = p;
                 while let (Some(&id), Some(a), Some(len)) =
@@ -439,7 +637,7 @@ impl Servo {
             }
             _ => unicast.then(|| (error::INSTRUCTION, vec![])),
         };
-        if let Some((code, data)) = answer {
+        if let Some((code, data)) = answer.filter(|_| self.answers(f.instruction)) {
             let mut out = [0u8; 2 * TABLE_BYTES + 32];
             let mut scratch = [0u8; TABLE_BYTES + 8];
             if let Ok(n) = encode_status(&mut out, me, self.error_byte(code), &data, &mut scratch) {

@@ -117,10 +117,25 @@ pub mod addr {
     pub const VELOCITY_TRAJECTORY: u16 = 136;
     /// Position Trajectory.
     pub const POSITION_TRAJECTORY: u16 = 140;
+    /// Goal PWM.
+    pub const GOAL_PWM: u16 = 100;
+    /// Goal Current.
+    pub const GOAL_CURRENT: u16 = 102;
+    /// Goal Velocity.
+    pub const GOAL_VELOCITY: u16 = 104;
+    /// Realtime Tick (milliseconds, wrapping at 32767).
+    pub const REALTIME_TICK: u16 = 120;
+    /// Present PWM.
+    pub const PRESENT_PWM: u16 = 124;
+    /// PWM Limit.
+    pub const PWM_LIMIT: u16 = 36;
+    /// Homing Offset.
+    pub const HOMING_OFFSET: u16 = 20;
 }
 
 /// The entries (identical layout on the three models; defaults that differ are set per model).
-pub const ENTRIES: [Entry; 43] = [
+/// Indirect Address / Data are not listed here: see [`indirect`].
+pub const ENTRIES: [Entry; 52] = [
     ro(0, 2, "Model Number", true, 1020),
     ro(2, 4, "Model Information", true, 0),
     ro(6, 1, "Firmware Version", true, 48),
@@ -128,6 +143,7 @@ pub const ENTRIES: [Entry; 43] = [
     rw(8, 1, "Baud Rate", true, 1, 0, 7),
     rw(9, 1, "Return Delay Time", true, 250, 0, 254),
     rw(10, 1, "Drive Mode", true, 0, 0, 13),
+    // The allowed values are 0, 1, 3, 4, 5 and 16 ([`valid_operating_mode`]).
     rw(11, 1, "Operating Mode", true, 3, 0, 16),
     rw(12, 1, "Secondary ID", true, 255, 0, 255),
     rw(13, 1, "Protocol Type", true, 2, 1, 2),
@@ -147,16 +163,25 @@ pub const ENTRIES: [Entry; 43] = [
     rw(68, 1, "Status Return Level", false, 2, 0, 2),
     ro(69, 1, "Registered Instruction", false, 0),
     ro(70, 1, "Hardware Error Status", false, 0),
+    rw(76, 2, "Velocity I Gain", false, 1920, 0, 16383),
+    rw(78, 2, "Velocity P Gain", false, 100, 0, 16383),
+    rw(80, 2, "Position D Gain", false, 0, 0, 16383),
+    rw(82, 2, "Position I Gain", false, 0, 0, 16383),
     rw(84, 2, "Position P Gain", false, 800, 0, 16383),
+    rw(88, 2, "Feedforward 2nd Gain", false, 0, 0, 16383),
+    rw(90, 2, "Feedforward 1st Gain", false, 0, 0, 16383),
     rw(98, 1, "Bus Watchdog", false, 0, 0, 127),
+    // The goals' ranges follow the limit entries ([`goal_limit`]); these are the widest.
+    rw(100, 2, "Goal PWM", false, 0, -885, 885),
     rw(102, 2, "Goal Current", false, 0, -1193, 1193),
     rw(104, 4, "Goal Velocity", false, 0, -1023, 1023),
     rw(108, 4, "Profile Acceleration", false, 0, 0, 32767),
     rw(112, 4, "Profile Velocity", false, 0, 0, 32767),
-    rw(116, 4, "Goal Position", false, 0, 0, 4095),
+    rw(116, 4, "Goal Position", false, 0, -1_048_575, 1_048_575),
     ro(120, 2, "Realtime Tick", false, 0),
     ro(122, 1, "Moving", false, 0),
     ro(123, 1, "Moving Status", false, 0),
+    ro(124, 2, "Present PWM", false, 0),
     ro(126, 2, "Present Current", false, 0),
     ro(128, 4, "Present Velocity", false, 0),
     ro(132, 4, "Present Position", false, 2048),
@@ -164,14 +189,71 @@ pub const ENTRIES: [Entry; 43] = [
     ro(140, 4, "Position Trajectory", false, 2048),
     ro(144, 2, "Present Input Voltage", false, 120),
     ro(146, 1, "Present Temperature", false, 30),
+    ro(147, 1, "Backup Ready", false, 0),
 ];
 
-/// The table's size in bytes (the highest address used plus one).
-pub const TABLE_BYTES: usize = 147;
+/// The table's size in bytes (Indirect Data 56 at 661 is the last entry).
+pub const TABLE_BYTES: usize = 662;
 
-/// Whether the 2-byte entry at `addr` is signed (Goal Current, Present Current / Load).
+/// Indirect Address 1–56 and Indirect Data 1–56 (e-manual "Indirect Address, Indirect
+/// Data"): Indirect Data *n* reads and writes the byte at the address Indirect Address *n*
+/// holds (a RAM address, 64–661; factory: its own Indirect Data's address).
+pub mod indirect {
+    /// The two banks: (first Indirect Address, first Indirect Data, first *n* − 1).
+    const BANKS: [(u16, u16, u16); 2] = [(168, 224, 0), (578, 634, 28)];
+    /// Entries per bank.
+    const PER_BANK: u16 = 28;
+    /// Addresses an Indirect Address may hold.
+    pub const TARGETS: core::ops::RangeInclusive<i64> = 64..=661;
+
+    /// The index (0-based) of the Indirect Address entry starting at `addr`.
+    pub fn address_slot(addr: u16) -> Option<u16> {
+        BANKS.iter().find_map(|&(a, _, n0)| {
+            (a..a + 2 * PER_BANK)
+                .contains(&addr)
+                .then(|| n0 + (addr - a) / 2)
+                .filter(|_| (addr - a) % 2 == 0)
+        })
+    }
+
+    /// The index (0-based) of the Indirect Data byte at `addr`.
+    pub fn data_slot(addr: u16) -> Option<u16> {
+        BANKS
+            .iter()
+            .find_map(|&(_, d, n0)| (d..d + PER_BANK).contains(&addr).then(|| n0 + addr - d))
+    }
+
+    /// The address of slot `n`'s Indirect Address entry.
+    pub fn address_of(n: u16) -> u16 {
+        let (a, _, n0) = BANKS[usize::from(n / PER_BANK)];
+        a + 2 * (n - n0)
+    }
+
+    /// The address of slot `n`'s Indirect Data byte (its Indirect Address's factory value).
+    pub fn data_of(n: u16) -> u16 {
+        let (_, d, n0) = BANKS[usize::from(n / PER_BANK)];
+        d + n - n0
+    }
+
+    /// The number of slots.
+    pub const SLOTS: u16 = 2 * PER_BANK;
+}
+
+/// Whether `mode` is an Operating Mode the X series has (e-manual "Operating Mode (11)":
+/// 0 current, 1 velocity, 3 position, 4 extended position, 5 current-based position,
+/// 16 PWM).
+pub fn valid_operating_mode(mode: i64) -> bool {
+    matches!(mode, 0 | 1 | 3 | 4 | 5 | 16)
+}
+
+/// The limit entry that bounds a goal (e-manual: Goal PWM within ±PWM Limit, Goal Current
+/// within ±Current Limit, Goal Velocity within ±Velocity Limit), as (goal, limit address).
+pub const GOAL_LIMITS: [(u16, u16); 3] = [(100, 36), (102, 38), (104, 44)];
+
+/// Whether the 2-byte entry at `addr` is signed (Goal PWM, Goal Current, Present PWM,
+/// Present Current / Load).
 pub fn is_signed(addr: u16) -> bool {
-    matches!(addr, 102 | 126)
+    matches!(addr, 100 | 102 | 124 | 126)
 }
 
 /// The entry starting at `addr`.
@@ -192,6 +274,10 @@ pub fn defaults(model: Model) -> [u8; TABLE_BYTES] {
         let bytes = (v as i32).to_le_bytes();
         t[usize::from(e.addr)..usize::from(e.addr + e.size)]
             .copy_from_slice(&bytes[..usize::from(e.size)]);
+    }
+    for n in 0..indirect::SLOTS {
+        let a = usize::from(indirect::address_of(n));
+        t[a..a + 2].copy_from_slice(&indirect::data_of(n).to_le_bytes());
     }
     t
 }

@@ -16,8 +16,10 @@ use nod_core::units::Ticks;
 pub struct Sample {
     /// Simulated time, seconds.
     pub time_s: f64,
-    /// Goal Position of each axis' servo, as a head angle (pitch, yaw, roll).
-    pub goal_deg: [f64; 3],
+    /// Goal Position of each axis' servo, as a head angle (pitch, yaw, roll); `None` until a
+    /// goal is commanded (a servo's factory Goal Position is no command). A vanished servo
+    /// keeps the goal it last heard.
+    pub goal_deg: [Option<f64>; 3],
     /// The simulated joint angles (pitch, yaw, roll).
     pub present_deg: [f64; 3],
 }
@@ -28,11 +30,12 @@ pub const TELEMETRY_HEADER: &str =
 
 impl Sample {
     /// The sample as a CSV row (no newline).
+    /// A goal not yet commanded is an empty field.
     pub fn csv(&self) -> String {
-        let [gp, gy, gr] = self.goal_deg;
+        let [gp, gy, gr] = self.goal_deg.map(|g| g.map_or(String::new(), |d| format!("{d:.3}")));
         let [p, y, r] = self.present_deg;
         format!(
-            "{:.3},{gp:.3},{gy:.3},{gr:.3},{p:.3},{y:.3},{r:.3}",
+            "{:.3},{gp},{gy},{gr},{p:.3},{y:.3},{r:.3}",
             self.time_s
         )
     }
@@ -145,16 +148,16 @@ impl World {
         Axis::ALL.map(|a| self.head.angle_rad(a).to_degrees())
     }
 
-    /// Each axis' Goal Position as a head angle.
-    pub fn goal_deg(&self) -> [f64; 3] {
-        let mut g = [0.0; 3];
-        for (i, j) in self.joints.iter().enumerate() {
-            if let Some(s) = self.bus.servo(j.id) {
-                let ticks = Ticks(s.get(addr::GOAL_POSITION) as i32);
-                g[i] = f64::from(j.to_degrees(ticks).0);
-            }
-        }
-        g
+    /// Each axis' commanded Goal Position as a head angle (`None`: nothing commanded yet).
+    pub fn goal_deg(&self) -> [Option<f64>; 3] {
+        self.joints.map(|j| {
+            let servo = self
+                .bus
+                .servo(j.id)
+                .or_else(|| self.vanished.iter().find(|s| s.id() == j.id))?;
+            let ticks = Ticks(servo.commanded_goal()?.round() as i32);
+            Some(f64::from(j.to_degrees(ticks).0))
+        })
     }
 
     /// Places the head at these angles (pitch, yaw, roll, head degrees), at rest.

@@ -62,7 +62,8 @@ fn write_read_and_their_errors() {
         ask(&mut s, 1, ins::READ, &[116, 0, 4, 0]),
         vec![(0, vec![0x00, 0x08, 0, 0])]
     );
-    // Out of the position limits, read-only, unknown address, wrong length, unknown instruction.
+    // Out of the position limits, read-only, part of an entry, undefined address, wrong
+    // length, unknown instruction (Protocol 2.0 "Status Packet" error table).
     assert_eq!(
         ask(&mut s, 1, ins::WRITE, &[116, 0, 0x00, 0x10, 0, 0]),
         vec![(error::DATA_LIMIT, vec![])]
@@ -73,7 +74,11 @@ fn write_read_and_their_errors() {
     );
     assert_eq!(
         ask(&mut s, 1, ins::WRITE, &[117, 0, 1]),
-        vec![(error::DATA_RANGE, vec![])]
+        vec![(error::DATA_LENGTH, vec![])]
+    );
+    assert_eq!(
+        ask(&mut s, 1, ins::WRITE, &[150, 0, 1]),
+        vec![(error::ACCESS, vec![])]
     );
     assert_eq!(
         ask(&mut s, 1, ins::READ, &[116, 0]),
@@ -196,7 +201,10 @@ fn hardware_errors_raise_the_alert_bit_until_reboot_and_factory_reset_restores_d
     let mut s = Servo::new(Model::Xl330M288, 5);
     s.set(addr::HARDWARE_ERROR_STATUS, 0x20);
     assert_eq!(ask(&mut s, 5, ins::PING, &[])[0].0, error::ALERT);
-    ask(&mut s, 5, ins::REBOOT, &[]);
+    assert_eq!(ask(&mut s, 5, ins::REBOOT, &[]), vec![(0, vec![])]);
+    // Protocol 2.0 "Reboot": the servo restarts, deaf until it has booted.
+    assert!(ask(&mut s, 5, ins::PING, &[]).is_empty(), "silent while booting");
+    s.tick(nod_sim::servo::BOOT_S);
     assert_eq!(ask(&mut s, 5, ins::PING, &[])[0].0, 0);
     ask(&mut s, 5, ins::WRITE, &[44, 0, 100, 0, 0, 0]);
     ask(&mut s, 5, ins::FACTORY_RESET, &[0x01]);

@@ -74,7 +74,8 @@ pub fn write_wav<S: hound::Sample + Copy>(path: &Path, spec: hound::WavSpec, sam
     w.finalize().expect("finalize");
 }
 
-/// Parses a CSV written by `nod` into its header and numeric rows.
+/// Parses a CSV written by `nod` into its header and numeric rows; an empty field (the
+/// simulator's telemetry before a goal is commanded) is NaN.
 pub fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     let mut lines = text.lines();
     let header = lines
@@ -86,7 +87,10 @@ pub fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     let rows = lines
         .map(|l| {
             l.split(',')
-                .map(|v| v.parse::<f64>().expect("number"))
+                .map(|v| match v {
+                    "" => f64::NAN,
+                    v => v.parse::<f64>().expect("number"),
+                })
                 .collect()
         })
         .collect();

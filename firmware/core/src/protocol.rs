@@ -30,6 +30,8 @@ pub mod instruction {
     pub const FACTORY_RESET: u8 = 0x06;
     /// Reboot.
     pub const REBOOT: u8 = 0x08;
+    /// Clear (the multi-turn position count, or errors).
+    pub const CLEAR: u8 = 0x10;
     /// Status (a reply).
     pub const STATUS: u8 = 0x55;
     /// Sync read.
@@ -42,6 +44,8 @@ pub mod instruction {
     pub const BULK_READ: u8 = 0x92;
     /// Bulk write.
     pub const BULK_WRITE: u8 = 0x93;
+    /// Fast bulk read.
+    pub const FAST_BULK_READ: u8 = 0x9A;
 }
 
 /// Dynamixel's CRC: CRC-16/UMTS (polynomial 0x8005, initial 0, not reflected, no final xor).

@@ -7,7 +7,7 @@ use super::error::write_error;
 pub use super::error::{BusError, BusStats, hardware_error_names};
 use super::transfer::Link;
 use dynamixel2::instructions::SyncWriteData;
-use dynamixel2::instructions::instruction_id::{PING, READ, WRITE};
+use dynamixel2::instructions::instruction_id::{PING, WRITE};
 use nod_core::Axis;
 use nod_core::joint::Joint;
 use nod_core::units::Ticks;
@@ -91,12 +91,10 @@ impl Servos {
 
     /// Reads a 1-, 2- or 4-byte little-endian value (signed for 2 and 4 bytes).
     pub fn read_value(&mut self, id: u8, address: u16, size: u16) -> Result<i64, BusError> {
-        let a = address.to_le_bytes();
-        let p = [a[0], a[1], size as u8, 0];
         Ok(match size {
-            1 => i64::from(self.link.transfer::<1>(id, READ, &p)?.0[0]),
-            2 => i64::from(i16::from_le_bytes(self.link.transfer::<2>(id, READ, &p)?.0)),
-            4 => i64::from(i32::from_le_bytes(self.link.transfer::<4>(id, READ, &p)?.0)),
+            1 => i64::from(self.link.read::<1>(id, address)?.0[0]),
+            2 => i64::from(i16::from_le_bytes(self.link.read::<2>(id, address)?.0)),
+            4 => i64::from(i32::from_le_bytes(self.link.read::<4>(id, address)?.0)),
             _ => {
                 return Err(BusError::Protocol {
                     id,
@@ -110,10 +108,16 @@ impl Servos {
     /// Writes `data` (at most 8 bytes) at `address` of one servo, checking its status reply.
     pub fn write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<(), BusError> {
         let mut p = [0u8; 10];
-        let n = 2 + data.len().min(8);
+        let Some(body) = p.get_mut(2..2 + data.len()) else {
+            return Err(BusError::Protocol {
+                id,
+                axis: self.link.axis_of(id),
+                detail: format!("cannot write {} bytes at once (at most 8)", data.len()),
+            });
+        };
+        body.copy_from_slice(data);
         p[..2].copy_from_slice(&address.to_le_bytes());
-        p[2..n].copy_from_slice(&data[..n - 2]);
-        self.link.transfer::<0>(id, WRITE, &p[..n]).map(|_| ())
+        self.link.transfer::<0>(id, WRITE, &p[..2 + data.len()]).map(|_| ())
     }
 
     /// Pings each joint's servo and checks it is the configured model.
@@ -194,9 +198,6 @@ impl Servos {
 
     /// Present Current (Present Load on the XL430) of every joint, raw.
     ///
-    /// The slow-rate values are read one register at a time: a block spanning Present
-    /// Velocity would often hold `FF FF FD` (−1 then a position ending in 0xFD), which needs
-    /// byte stuffing, and dynamixel2 0.9.1 does not unstuff `FF FF FF FD FD` correctly.
     pub fn currents(&mut self) -> Result<[i16; 3], BusError> {
         let (d, _) = self.link.sync_read_block::<2>(addr::PRESENT_CURRENT)?;
         Ok(d.map(i16::from_le_bytes))

@@ -1,7 +1,15 @@
 //! Instruction/reply transfers on top of dynamixel2's framing, robust to a noisy bus: replies
-//! are matched to the servo they come from (a late reply from an earlier request is skipped,
-//! not mistaken for the current one, as dynamixel2's helpers do), damaged packets are skipped,
-//! and the retry policy is one retry after a timeout, two after damaged replies.
+//! are matched to the servo they come from by the ID in the status packet (a late reply from
+//! an earlier request is skipped, not mistaken for the current one, as dynamixel2's helpers
+//! do), damaged packets are skipped, and the retry policy is one retry after a timeout, two
+//! after damaged replies.
+//!
+//! A status packet does not say which request it answers, so a reply that missed its
+//! request's window could be taken for the answer to the next request to the same servo.
+//! Reads are tagged instead: each asks for 0–3 bytes more than it needs, the count advancing
+//! whenever a window closes with a reply missing, and only a reply of the current length is
+//! accepted. A reply more than [`READ_TAGS`] − 1 missed windows late would still pass; a write's
+//! or ping's acknowledgement carries no tag (nod neither writes nor pings on the control loop).
 
 use super::error::{BusError, BusStats, write_error};
 use dynamixel2::ReadError;
@@ -17,6 +25,27 @@ fn port_failure(e: &std::io::Error) -> bool {
             | std::io::ErrorKind::WouldBlock
             | std::io::ErrorKind::Interrupted
     )
+}
+
+/// How many read lengths the tags cycle through (a read asks for up to `READ_TAGS − 1` extra
+/// bytes; every control-table block nod reads has that many bytes after it).
+pub(super) const READ_TAGS: u8 = 4;
+
+/// The most parameters an untagged instruction nod sends has (a Write of 8 bytes).
+const MAX_PARAMS: usize = 10;
+
+/// The name of a status packet's error code (Protocol 2.0, "Status Packet").
+fn status_error_name(code: u8) -> &'static str {
+    match code {
+        0x01 => "result fail",
+        0x02 => "instruction error",
+        0x03 => "CRC error",
+        0x04 => "data range error",
+        0x05 => "data length error",
+        0x06 => "data limit error",
+        0x07 => "access error",
+        _ => "unknown error",
+    }
 }
 
 /// How waiting for replies ended, for the ones that did not come.
@@ -35,6 +64,8 @@ pub(super) struct Link {
     axes: [(u8, &'static str); 3],
     pub(super) stats: BusStats,
     last_sent: Option<Instant>,
+    /// Extra bytes the next read asks for (below [`READ_TAGS`]).
+    tag: u8,
 }
 
 impl Link {
@@ -47,6 +78,7 @@ impl Link {
             axes,
             stats: BusStats::default(),
             last_sent: None,
+            tag: 0,
         }
     }
 
@@ -92,31 +124,26 @@ impl Link {
         Duration::from_secs_f64(bits / f64::from(self.bus.baud_rate()) + 0.034)
     }
 
-    /// Collects `N`-byte replies from `ids` into `out` until all came or the window closed.
-    /// Packets from other IDs (late replies) and damaged packets are skipped.
+    /// Collects `N`-byte replies from `ids` into `out` until all came or the window closed;
+    /// a reply must hold `N + extra` parameters, of which the first `N` are kept. Packets from
+    /// other IDs, of another length (late replies) and damaged packets are skipped. A window
+    /// that closes with a reply missing advances the read tag.
     fn collect<const N: usize>(
         &mut self,
         ids: &[u8],
+        extra: usize,
         out: &mut [Option<([u8; N], bool)>],
     ) -> Result<Option<Shortfall>, BusError> {
-        let deadline = Instant::now() + self.reply_window(ids.len(), N);
+        let deadline = Instant::now() + self.reply_window(ids.len(), N + extra);
         let mut damaged = false;
         while out.iter().any(Option::is_none) {
-            // dynamixel2 0.9.1 panics on a status packet too short to hold its error byte
-            // (LEN = 3: slicing 9..8 in `read_status_response_deadline`); noise on a real bus
-            // can look like one. The packet is consumed before the panic, so it is caught
-            // here and counted as a damaged reply (tests/bus_guard.rs holds both sides).
-            let bus = &mut self.bus;
-            let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
-                bus.read_status_response_deadline(deadline).map(|p| {
-                    let data = <[u8; N]>::try_from(p.parameters()).ok();
-                    (p.packet_id(), data, p.alert())
-                })
-            }));
-            let Ok(read) = read else {
-                damaged = true;
-                continue;
-            };
+            let read = self.bus.read_status_response_deadline(deadline).map(|p| {
+                let params = p.parameters();
+                let data = (params.len() == N + extra)
+                    .then(|| <[u8; N]>::try_from(&params[..N]).ok())
+                    .flatten();
+                (p.packet_id(), data, p.alert())
+            });
             match read {
                 Ok((id, data, alert)) => {
                     let k = ids.iter().position(|&i| i == id);
@@ -128,39 +155,85 @@ impl Link {
                 Err(ReadError::Io(e)) if port_failure(&e) => return Err(BusError::PortGone(e)),
                 Err(ReadError::Io(_)) => break,
                 Err(ReadError::MotorError(m)) => {
-                    // A refusal, from the first servo still owed a reply (the packet's ID is
-                    // not exposed with the error).
-                    let id = ids[out.iter().position(Option::is_none).unwrap_or(0)];
-                    return Err(BusError::Protocol {
-                        id,
-                        axis: self.axis_of(id),
-                        detail: format!("status error {}", m.error_number()),
-                    });
+                    // A refusal names its sender; one from a servo no longer owed a reply
+                    // answers an earlier request.
+                    let id = m.packet_id;
+                    match ids.iter().position(|&i| i == id) {
+                        Some(k) if out[k].is_none() => {
+                            let code = m.error_number();
+                            return Err(BusError::Protocol {
+                                id,
+                                axis: self.axis_of(id),
+                                detail: format!(
+                                    "status error {code} ({})",
+                                    status_error_name(code)
+                                ),
+                            });
+                        }
+                        _ => self.stats.stale += 1,
+                    }
                 }
                 Err(_) => damaged = true,
             }
         }
-        Ok(match (out.iter().any(Option::is_none), damaged) {
+        let missing = out.iter().any(Option::is_none);
+        if missing {
+            self.tag = (self.tag + 1) % READ_TAGS;
+        }
+        Ok(match (missing, damaged) {
             (false, _) => None,
             (true, false) => Some(Shortfall::Silent),
             (true, true) => Some(Shortfall::Damaged),
         })
     }
 
-    /// One instruction to servo `id` and its `N`-byte reply, with the retry policy: a timeout
-    /// once, damaged replies twice. Returns the data and the reply's alert bit.
+    /// One instruction to servo `id` and its `N`-byte reply (untagged), with the retry policy.
+    /// Returns the data and the reply's alert bit.
     pub(super) fn transfer<const N: usize>(
         &mut self,
         id: u8,
         instruction: u8,
         params: &[u8],
     ) -> Result<([u8; N], bool), BusError> {
+        let mut p = [0u8; MAX_PARAMS];
+        let p = p.get_mut(..params.len()).ok_or_else(|| BusError::Protocol {
+            id,
+            axis: self.axis_of(id),
+            detail: format!("an instruction with {} parameters", params.len()),
+        })?;
+        p.copy_from_slice(params);
+        self.exchange::<N>(id, instruction, p, false)
+    }
+
+    /// Reads `N` bytes at `address` of servo `id`, tagged, with the retry policy.
+    pub(super) fn read<const N: usize>(
+        &mut self,
+        id: u8,
+        address: u16,
+    ) -> Result<([u8; N], bool), BusError> {
+        let a = address.to_le_bytes();
+        self.exchange::<N>(id, READ, &mut [a[0], a[1], N as u8, 0], true)
+    }
+
+    /// The retry loop: a timeout retried once, damaged replies twice. A `tagged` read's
+    /// length (its third parameter) is set for the current tag on every attempt.
+    fn exchange<const N: usize>(
+        &mut self,
+        id: u8,
+        instruction: u8,
+        params: &mut [u8],
+        tagged: bool,
+    ) -> Result<([u8; N], bool), BusError> {
         let (mut silent, mut damaged) = (0, 0);
+        let axis = self.axis_of(id);
         loop {
+            let extra = if tagged { self.tag } else { 0 };
+            if tagged {
+                params[2] = N as u8 + extra;
+            }
             self.send(id, instruction, params)?;
             let mut got = [None];
-            let axis = self.axis_of(id);
-            let (again, error) = match self.collect::<N>(&[id], &mut got)? {
+            let (again, error) = match self.collect::<N>(&[id], usize::from(extra), &mut got)? {
                 None => return got[0].ok_or(BusError::Silent { id, axis }),
                 Some(Shortfall::Silent) => {
                     silent += 1;
@@ -179,25 +252,26 @@ impl Link {
         }
     }
 
-    /// A Sync Read of `N` bytes at `address` from every joint; a reply that did not come is
-    /// then read on its own (with retries). Fixed-size buffers: no allocation.
+    /// A Sync Read of `N` bytes at `address` from every joint, tagged; a reply that did not
+    /// come is then read on its own (with retries). Fixed-size buffers: no allocation.
     pub(super) fn sync_read_block<const N: usize>(
         &mut self,
         address: u16,
     ) -> Result<([[u8; N]; 3], [bool; 3]), BusError> {
         let ids = self.ids();
         let a = address.to_le_bytes();
-        let params = [a[0], a[1], N as u8, 0, ids[0], ids[1], ids[2]];
+        let tag = self.tag;
+        let params = [a[0], a[1], N as u8 + tag, 0, ids[0], ids[1], ids[2]];
         self.send(BROADCAST, SYNC_READ, &params)?;
         let mut got = [None::<([u8; N], bool)>; 3];
-        self.collect::<N>(&ids, &mut got)?;
+        self.collect::<N>(&ids, usize::from(tag), &mut got)?;
         let mut out = ([[0; N]; 3], [false; 3]);
         for (i, g) in got.into_iter().enumerate() {
             let (d, alert) = match g {
                 Some(x) => x,
                 None => {
                     self.stats.retries += 1;
-                    self.transfer::<N>(ids[i], READ, &[a[0], a[1], N as u8, 0])?
+                    self.read::<N>(ids[i], address)?
                 }
             };
             out.0[i] = d;

@@ -66,18 +66,6 @@ enum Command {
 
 /// Parses the command line and runs the subcommand.
 pub fn run() -> ExitCode {
-    // dynamixel2 0.9.1 panics on some malformed replies; the bus layer catches those and
-    // counts a damaged reply (bus/transfer.rs), so one line says what happened, not a crash
-    // report.
-    let default_hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(move |info| match info.location() {
-        Some(at) if at.file().contains("dynamixel2") => {
-            eprintln!(
-                "nod: a malformed reply on the bus (dynamixel2 failed at {at}); treated as damaged"
-            );
-        }
-        _ => default_hook(info),
-    }));
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Features(args) => features::run(&args),

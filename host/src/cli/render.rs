@@ -59,6 +59,10 @@ pub fn parse_telemetry(text: &str, name: &str) -> Result<Vec<(f64, [f64; 3])>> {
     nod::csvfile::for_each_row(text.as_bytes(), &header, |_, r| {
         let mut v = [0.0f64; 7];
         for (i, slot) in v.iter_mut().enumerate() {
+            // A goal column is empty until that servo's goal is commanded.
+            if (1..=3).contains(&i) && r.get(i) == Some("") {
+                continue;
+            }
             *slot = nod::csvfile::number(r, i, header[i])?;
             if !slot.is_finite() {
                 return Err(format!("{} is {slot}", header[i]));

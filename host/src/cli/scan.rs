@@ -34,17 +34,7 @@ pub fn run(args: &Args) -> Result<()> {
             .raw()
             .set_baud_rate(rate)
             .map_err(|e| anyhow::anyhow!("{}: setting {rate} baud: {e}", c.path))?;
-        // A malformed reply can make dynamixel2 panic (bus/transfer.rs says which); then
-        // this rate's scan is lost, said so, and the others go on.
-        let bus = c.servos.raw();
-        let Ok(replies) =
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || bus.scan()))
-        else {
-            reply_errors += 1;
-            eprintln!("nod scan: {rate} baud: a malformed reply ended this rate's scan");
-            continue;
-        };
-        let replies = replies?;
+        let replies = c.servos.raw().scan()?;
         let mut found = Vec::new();
         for reply in replies {
             match reply {
