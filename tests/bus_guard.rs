@@ -1,10 +1,18 @@
-//! Guards against a known bug in dynamixel2 0.9.1, found by the `status_packets` fuzzer
-//! (scripts/fuzz): a status packet whose LEN is 3 (no room for its error byte) makes
-//! `Bus::read_status_response_deadline` panic (slice 9..8). Noise on a real bus can look like
-//! one, so nod's bus layer catches it and treats it as a damaged reply.
+//! Guards on the bus layer's framing: nod builds on dynamixel2 0.9.1 with three fixes
+//! (`vendor/dynamixel2/NOD-PATCH.md`). Each fix is held here against an independent
+//! implementation (`nod-core`'s protocol code), over a real pseudo-terminal:
+//! - byte stuffing: every instruction nod sends is framed byte for byte as `nod-core` frames
+//!   it, and every reply `nod-core` frames is read back intact, for any parameters (upstream
+//!   0.9.1 misses `FF FF FF FD` in both directions);
+//! - a refusal names the servo whose status packet carried it;
+//! - a status packet too short for its error byte is a damaged packet, not a panic;
+//! - a late reply is never taken for the answer to a later request (nod's read tags).
 
 use nod::bus::servos::{BusError, Servos};
 use nod::robot::Robot;
+use nod_core::protocol::{Parser, encode, encode_status, instruction as ins};
+use proptest::prelude::*;
+use std::io::Read;
 use std::os::fd::AsRawFd;
 use std::time::{Duration, Instant};
 
@@ -31,17 +39,140 @@ fn pty() -> (serial2::SerialPort, String) {
     (master, path)
 }
 
-/// When this fails, dynamixel2 no longer panics on the packet and the guard in
-/// `bus/transfer.rs` can go.
+/// Reads exactly `n` bytes from the master end.
+fn take(master: &mut serial2::SerialPort, n: usize) -> Vec<u8> {
+    master
+        .set_read_timeout(Duration::from_millis(500))
+        .expect("timeout");
+    let mut got = vec![0u8; n];
+    master.read_exact(&mut got).expect("the packet's bytes");
+    got
+}
+
+/// `nod-core`'s framing of an instruction.
+fn framed(id: u8, instruction: u8, params: &[u8]) -> Vec<u8> {
+    let mut out = vec![0u8; 2 * params.len() + 16];
+    let n = encode(&mut out, id, instruction, params).expect("encode");
+    out.truncate(n);
+    out
+}
+
+/// Parameters dense in the bytes stuffing is about.
+fn params(max: usize) -> impl Strategy<Value = Vec<u8>> {
+    proptest::collection::vec(
+        prop_oneof![3 => Just(0xFFu8), 2 => Just(0xFDu8), 1 => Just(0x00u8), 2 => any::<u8>()],
+        0..max,
+    )
+}
+
+/// The instructions nod sends (`bus::transfer`, `bus::servos`, `nod scan`, `config apply`).
+const NOD_INSTRUCTIONS: [u8; 5] = [ins::PING, ins::READ, ins::WRITE, ins::SYNC_READ, ins::SYNC_WRITE];
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    #[test]
+    fn every_instruction_is_framed_as_nod_core_frames_it(
+        id in 0u8..=252,
+        k in 0..NOD_INSTRUCTIONS.len(),
+        p in params(40),
+    ) {
+        let (mut master, path) = pty();
+        let mut bus = dynamixel2::Bus::open(&path, 1_000_000).expect("bus");
+        let instruction = NOD_INSTRUCTIONS[k];
+        bus.write_instruction(id, instruction, p.len(), |b| b.copy_from_slice(&p))
+            .expect("write");
+        let want = framed(id, instruction, &p);
+        prop_assert_eq!(take(&mut master, want.len()), want);
+    }
+
+    #[test]
+    fn goal_sync_writes_are_framed_as_nod_core_frames_them(goals in proptest::array::uniform3(any::<i32>())) {
+        let (mut master, path) = pty();
+        let robot = Robot::load(None).expect("default robot");
+        let joints = robot.shaper.joints;
+        let mut servos = Servos::open(&path, 1_000_000, joints).expect("open");
+        servos
+            .write_goals(goals.map(nod_core::units::Ticks), [true; 3])
+            .expect("sync write");
+        let mut p = vec![116, 0, 4, 0];
+        for (j, g) in joints.iter().zip(goals) {
+            p.push(j.id);
+            p.extend_from_slice(&g.to_le_bytes());
+        }
+        let want = framed(0xFE, ins::SYNC_WRITE, &p);
+        prop_assert_eq!(take(&mut master, want.len()), want);
+    }
+
+    #[test]
+    fn every_reply_is_unstuffed_to_what_the_servo_sent(id in 0u8..=252, p in params(40)) {
+        let (mut master, path) = pty();
+        let mut bus = dynamixel2::Bus::open(&path, 1_000_000).expect("bus");
+        let mut out = vec![0u8; 2 * p.len() + 16];
+        let mut scratch = vec![0u8; p.len() + 1];
+        let n = encode_status(&mut out, id, 0, &p, &mut scratch).expect("encode");
+        std::io::Write::write_all(&mut master, &out[..n]).expect("reply");
+        let got = bus
+            .read_status_response_deadline(Instant::now() + Duration::from_millis(500))
+            .expect("a valid reply");
+        prop_assert_eq!(got.packet_id(), id);
+        prop_assert_eq!(got.parameters(), &p[..]);
+    }
+}
+
+/// The run upstream 0.9.1 gets wrong, named (the property tests reach it by chance only).
 #[test]
-fn dynamixel2_still_panics_on_a_status_packet_without_an_error_byte() {
-    let (master, path) = pty();
+fn a_run_of_three_ff_before_fd_is_stuffed_and_unstuffed() {
+    let (mut master, path) = pty();
     let mut bus = dynamixel2::Bus::open(&path, 1_000_000).expect("bus");
-    master.write_all(&too_short_status(1)).expect("write");
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        let _ = bus.read_status_response_deadline(Instant::now() + Duration::from_millis(200));
-    }));
-    assert!(outcome.is_err(), "dynamixel2 0.9.1 panics here");
+    let p = [0x14, 0x00, 0xFF, 0xFF, 0xFF, 0xFD];
+    bus.write_instruction(1, ins::WRITE, p.len(), |b| b.copy_from_slice(&p))
+        .expect("write");
+    let want = framed(1, ins::WRITE, &p);
+    assert_eq!(&want[8..15], &[0x14, 0x00, 0xFF, 0xFF, 0xFF, 0xFD, 0xFD]);
+    assert_eq!(take(&mut master, want.len()), want);
+    // And the servo's side: nod-core's parser reads back what was meant.
+    let mut parser = Parser::new();
+    let frame = want
+        .iter()
+        .find_map(|&b| parser.feed(b).ok().flatten())
+        .expect("a frame");
+    assert_eq!(parser.params(&frame), &p);
+}
+
+#[test]
+fn a_refusal_carries_the_id_of_the_servo_that_sent_it() {
+    let (mut master, path) = pty();
+    let mut bus = dynamixel2::Bus::open(&path, 1_000_000).expect("bus");
+    let mut out = [0u8; 32];
+    let mut scratch = [0u8; 8];
+    let n = encode_status(&mut out, 7, 0x06, &[], &mut scratch).expect("encode");
+    std::io::Write::write_all(&mut master, &out[..n]).expect("reply");
+    match bus.read_status_response_deadline(Instant::now() + Duration::from_millis(500)) {
+        Err(dynamixel2::ReadError::MotorError(m)) => {
+            assert_eq!((m.packet_id, m.error_number()), (7, 6));
+        }
+        other => panic!("a refusal from servo 7, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_status_packet_without_an_error_byte_is_damaged_and_the_next_one_is_read() {
+    let (mut master, path) = pty();
+    let mut bus = dynamixel2::Bus::open(&path, 1_000_000).expect("bus");
+    let mut bytes = too_short_status(1);
+    let mut out = [0u8; 32];
+    let mut scratch = [0u8; 8];
+    let n = encode_status(&mut out, 2, 0, &[9], &mut scratch).expect("encode");
+    bytes.extend_from_slice(&out[..n]);
+    std::io::Write::write_all(&mut master, &bytes).expect("write");
+    let deadline = Instant::now() + Duration::from_millis(500);
+    assert!(matches!(
+        bus.read_status_response_deadline(deadline),
+        Err(dynamixel2::ReadError::InvalidMessage(_))
+    ));
+    let next = bus.read_status_response_deadline(deadline).expect("the next packet");
+    assert_eq!((next.packet_id(), next.parameters()), (2, &[9u8][..]));
 }
 
 #[test]
@@ -62,7 +193,7 @@ fn a_too_short_status_packet_is_a_damaged_reply_not_a_crash() {
             if n == 0 {
                 break;
             }
-            master.write_all(&too_short_status(id)).expect("reply");
+            std::io::Write::write_all(&mut master, &too_short_status(id)).expect("reply");
             answered += 1;
         }
         answered
@@ -74,4 +205,56 @@ fn a_too_short_status_packet_is_a_damaged_reply_not_a_crash() {
     );
     drop(servos);
     assert!(answer.join().expect("answering thread") >= 1);
+}
+
+/// A "servo" that answers each Read of Present Position with `value(k)` for the k-th request,
+/// the first one 60 ms late (past nod's 34 ms window, while nod's retry is under way).
+fn late_then_prompt(mut master: serial2::SerialPort, id: u8) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        master
+            .set_read_timeout(Duration::from_millis(800))
+            .expect("timeout");
+        let mut parser = Parser::new();
+        let mut buf = [0u8; 64];
+        let mut k = 0i32;
+        while let Ok(n) = master.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            for &b in &buf[..n] {
+                let Ok(Some(frame)) = parser.feed(b) else { continue };
+                let p = parser.params(&frame).to_vec();
+                if frame.instruction != ins::READ {
+                    continue;
+                }
+                // Answer with as many bytes as asked: the first 4 the value, the rest 0.
+                let mut data = vec![0u8; usize::from(p[2])];
+                data[..4].copy_from_slice(&(1000 + k).to_le_bytes());
+                if k == 0 {
+                    std::thread::sleep(Duration::from_millis(60));
+                }
+                let mut out = [0u8; 64];
+                let mut scratch = [0u8; 16];
+                let n = encode_status(&mut out, id, 0, &data, &mut scratch).expect("encode");
+                std::io::Write::write_all(&mut master, &out[..n]).expect("reply");
+                k += 1;
+            }
+        }
+    })
+}
+
+#[test]
+fn a_late_reply_is_not_taken_for_the_answer_to_the_retry() {
+    let (master, path) = pty();
+    let robot = Robot::load(None).expect("default robot");
+    let joints = robot.shaper.joints;
+    let mut servos = Servos::open(&path, robot.bus.baud_rate, joints).expect("open");
+    let id = joints[0].id;
+    let servo = late_then_prompt(master, id);
+    // Request 0 times out; its reply (1000) arrives during the retry (request 1, 1001).
+    let v = servos.read_value(id, 132, 4).expect("the retry's answer");
+    assert_eq!(v, 1001, "the retry's own reply, not the late one");
+    assert_eq!(servos.stats().stale, 1, "the late reply is counted as stale");
+    drop(servos);
+    servo.join().expect("servo thread");
 }

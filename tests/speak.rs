@@ -366,18 +366,48 @@ fn scan_config_apply_and_jog_work_on_the_simulated_head() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let present: f64 = text
-        .split("present ")
-        .nth(1)
-        .and_then(|s| s.split('°').next())
-        .and_then(|s| s.parse().ok())
-        .expect("present angle");
+    let present = jogged_to(&out);
     assert!((present - 30.0).abs() < 0.5, "{text}");
     let out = support::nod(&["jog", "pitch", "--step", "-90", "--sim"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("outside pitch's limits"), "{err}");
     let out = support::nod(&["jog", "elbow", "--to", "3", "--sim"]);
     assert!(!out.status.success());
+}
+
+/// The jogged joint's present angle, from `nod jog`'s line.
+fn jogged_to(out: &std::process::Output) -> f64 {
+    let text = String::from_utf8_lossy(&out.stdout);
+    text.split("present ")
+        .nth(1)
+        .and_then(|s| s.split('°').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("present angle in {text}"))
+}
+
+#[test]
+fn a_sagging_pitch_is_reported_and_the_load_margin_keeps_it_within_its_limit() {
+    // Without a margin the head, held at its 25° limit, sags past it under gravity: said so.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = dir.path().join("robot.toml");
+    let no_margin = nod::robot::DEFAULT_TOML.replace("load_margin_deg = 1.5", "load_margin_deg = 0.0");
+    assert_ne!(no_margin, nod::robot::DEFAULT_TOML);
+    std::fs::write(&toml, no_margin).expect("write");
+    let robot = toml.to_str().expect("utf-8");
+    let out = support::nod(&["jog", "pitch", "--to", "25", "--sim", "--robot", robot]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let at = jogged_to(&out);
+    assert!(at > 25.5, "sagged past the limit: {at}°");
+    assert!(
+        err.contains("pitch went") && err.contains("past its limit under load"),
+        "{err}"
+    );
+    // The default robot keeps 1.5° in hand: the same jog stops inside the limit, silently.
+    let out = support::nod(&["jog", "pitch", "--to", "25", "--sim"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let at = jogged_to(&out);
+    assert!((23.5..=25.0).contains(&at), "held within the limit: {at}°");
+    assert!(!err.contains("past its limit"), "{err}");
 }
 
 #[test]

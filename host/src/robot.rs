@@ -94,6 +94,8 @@ struct JointFile {
     zero_offset_ticks: i32,
     min_deg: f32,
     max_deg: f32,
+    #[serde(default)]
+    load_margin_deg: f32,
     max_velocity_deg_s: f32,
     max_acceleration_deg_s2: f32,
 }
@@ -133,8 +135,12 @@ pub struct Robot {
     pub source: Option<PathBuf>,
     /// The serial bus.
     pub bus: Bus,
-    /// Joints, control rate and motion settings.
+    /// Joints, control rate and motion settings. Each joint's `min`..`max` is the range nod
+    /// commands: `robot.toml`'s limits less the joint's `load_margin_deg`.
     pub shaper: shaper::Config,
+    /// `robot.toml`'s angle limits per joint (pitch, yaw, roll), where the joint itself must
+    /// stay: a head sagging under load may go past what was commanded, never past these.
+    pub limits: [(Degrees, Degrees); 3],
 }
 
 /// Why a robot configuration was refused.
@@ -223,13 +229,21 @@ impl Robot {
                     )));
                 }
             };
+            let span = j.max_deg - j.min_deg;
+            let margin = j.load_margin_deg;
+            if !(0.0..=10.0).contains(&margin) || span - 2.0 * margin < 0.5 {
+                return Err(range(format!(
+                    "joints.{axis}.load_margin_deg = {margin} is outside 0..=10, or leaves less \
+                     than 0.5° between min_deg + margin and max_deg - margin"
+                )));
+            }
             Ok(Joint {
                 id: j.id,
                 model,
                 direction,
                 zero_offset: Ticks(j.zero_offset_ticks),
-                min: Degrees(j.min_deg),
-                max: Degrees(j.max_deg),
+                min: Degrees(j.min_deg + margin),
+                max: Degrees(j.max_deg - margin),
                 max_velocity: DegPerSec(j.max_velocity_deg_s),
                 max_acceleration: DegPerSec2(j.max_acceleration_deg_s2),
             })
@@ -283,10 +297,16 @@ impl Robot {
         if f.bus.port.is_empty() {
             return Err(range("bus.port is empty: a device path or \"auto\"".into()));
         }
+        let limits = |j: &JointFile| (Degrees(j.min_deg), Degrees(j.max_deg));
         Ok(Self {
             source: path.map(Path::to_path_buf),
             bus: f.bus,
             shaper: cfg,
+            limits: [
+                limits(&f.joints.pitch),
+                limits(&f.joints.yaw),
+                limits(&f.joints.roll),
+            ],
         })
     }
 }

@@ -144,6 +144,9 @@ pub struct Plan<'a> {
     /// Bus Watchdog to arm, ms (0 = off). Cleared first: a watchdog that fired after the last
     /// run would otherwise make the servos ignore every goal.
     pub watchdog_ms: u32,
+    /// Where each joint must stay, degrees (`robot.toml`'s limits, which the shaper's
+    /// commanded range lies within): how far present positions go past them is reported.
+    pub limits_deg: [(f64, f64); 3],
 }
 
 impl<'a> Plan<'a> {
@@ -159,6 +162,7 @@ impl<'a> Plan<'a> {
             health_every: (robot.shaper.control_rate_hz / 10.0).round().max(1.0) as u32,
             lead_s: 0.0,
             watchdog_ms: robot.bus.watchdog_ms,
+            limits_deg: robot.limits.map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0))),
         }
     }
 }
@@ -202,6 +206,13 @@ pub struct Summary {
     pub held_periods: u64,
     /// The longest silence between two packets to the servos, seconds.
     pub max_silence_s: f64,
+    /// How far each joint's present position went past its limit, degrees (0: never).
+    pub past_limit_deg: [f64; 3],
+}
+
+/// How far `angle` lies outside `lo..=hi` (0 inside).
+pub fn past_limit(angle: f64, (lo, hi): (f64, f64)) -> f64 {
+    (angle - hi).max(lo - angle).max(0.0)
 }
 
 impl Summary {
@@ -436,6 +447,10 @@ fn check_health(
     let ids = servos.joints().map(|j| j.id);
     let (p, alerts) = servos.present()?;
     *last_present = to_degrees(servos, p).map(|d| f64::from(d.0));
+    for i in 0..3 {
+        let past = past_limit(last_present[i], plan.limits_deg[i]);
+        summary.past_limit_deg[i] = summary.past_limit_deg[i].max(past);
+    }
     // The slow-rate reads take turns, so no cycle carries more than one of them. An armed
     // watchdog takes every other temperature turn: a servo it stopped refuses goals without a
     // word (Sync Write has no reply), so it must be asked.

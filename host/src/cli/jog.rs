@@ -55,7 +55,7 @@ pub fn run(args: &Args) -> Result<()> {
     let target = joints[i].clamp(Degrees(wanted));
     if target.0 != wanted {
         eprintln!(
-            "nod jog: {wanted:.1}° is outside {}'s limits {:.1}..{:.1}°; going to {:.1}°",
+            "nod jog: {wanted:.1}° is outside {}'s limits {:.1}..{:.1}° (less load_margin_deg); going to {:.1}°",
             axis.name(),
             joints[i].min.0,
             joints[i].max.0,
@@ -100,6 +100,10 @@ pub fn run(args: &Args) -> Result<()> {
     c.settle(settle);
     let (now, _) = c.servos.present()?;
     let at = joints[i].to_degrees(now[i]);
+    let limits = robot.limits.map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0)));
+    let mut past = [0.0; 3];
+    past[i] = nod::bus::control::past_limit(f64::from(at.0), limits[i]);
+    super::speak::report_past_limits("nod jog", past);
     println!(
         "{} (ID {}): present {:.2}° = {} ticks (commanded {:.2}°)",
         axis.name(),

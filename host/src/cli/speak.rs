@@ -125,6 +125,22 @@ fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
     eprintln!(
         "nod speak: peak angles {peaks}; time at limits {limits}; peak temperatures {temps} °C"
     );
+    report_past_limits("nod speak", s.past_limit_deg);
+}
+
+/// Says which joints went past their `robot.toml` limits (more than 0.05°, a tick's worth)
+/// and what keeps them inside.
+pub fn report_past_limits(who: &str, past_deg: [f64; 3]) {
+    for (a, past) in Axis::ALL.iter().zip(past_deg) {
+        if past > 0.05 {
+            eprintln!(
+                "{who}: {} went {past:.2}° past its limit under load; robot.toml's \
+                 joints.{}.load_margin_deg keeps commands that far inside the limits",
+                a.name(),
+                a.name()
+            );
+        }
+    }
 }
 
 /// Runs the command.
