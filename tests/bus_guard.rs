@@ -66,7 +66,13 @@ fn params(max: usize) -> impl Strategy<Value = Vec<u8>> {
 }
 
 /// The instructions nod sends (`bus::transfer`, `bus::servos`, `nod scan`, `config apply`).
-const NOD_INSTRUCTIONS: [u8; 5] = [ins::PING, ins::READ, ins::WRITE, ins::SYNC_READ, ins::SYNC_WRITE];
+const NOD_INSTRUCTIONS: [u8; 5] = [
+    ins::PING,
+    ins::READ,
+    ins::WRITE,
+    ins::SYNC_READ,
+    ins::SYNC_WRITE,
+];
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
@@ -171,7 +177,9 @@ fn a_status_packet_without_an_error_byte_is_damaged_and_the_next_one_is_read() {
         bus.read_status_response_deadline(deadline),
         Err(dynamixel2::ReadError::InvalidMessage(_))
     ));
-    let next = bus.read_status_response_deadline(deadline).expect("the next packet");
+    let next = bus
+        .read_status_response_deadline(deadline)
+        .expect("the next packet");
     assert_eq!((next.packet_id(), next.parameters()), (2, &[9u8][..]));
 }
 
@@ -222,7 +230,9 @@ fn late_then_prompt(mut master: serial2::SerialPort, id: u8) -> std::thread::Joi
                 break;
             }
             for &b in &buf[..n] {
-                let Ok(Some(frame)) = parser.feed(b) else { continue };
+                let Ok(Some(frame)) = parser.feed(b) else {
+                    continue;
+                };
                 let p = parser.params(&frame).to_vec();
                 if frame.instruction != ins::READ {
                     continue;
@@ -254,7 +264,11 @@ fn a_late_reply_is_not_taken_for_the_answer_to_the_retry() {
     // Request 0 times out; its reply (1000) arrives during the retry (request 1, 1001).
     let v = servos.read_value(id, 132, 4).expect("the retry's answer");
     assert_eq!(v, 1001, "the retry's own reply, not the late one");
-    assert_eq!(servos.stats().stale, 1, "the late reply is counted as stale");
+    assert_eq!(
+        servos.stats().stale,
+        1,
+        "the late reply is counted as stale"
+    );
     drop(servos);
     servo.join().expect("servo thread");
 }

@@ -102,10 +102,72 @@ fn the_official_sdk_drives_the_simulated_head_through_the_pty() {
     let csv = std::fs::read_to_string(&telemetry).expect("telemetry written");
     let (_, rows) = support::parse_csv(&csv);
     assert!(rows.len() >= 100, "{} telemetry rows", rows.len());
+    // Before the SDK turned torque on, no goal was commanded: none is recorded (a servo's
+    // factory Goal Position, 0 ticks, would read as −180°).
+    assert!(
+        rows[0][1..4].iter().all(|g| g.is_nan()),
+        "row 0: {:?}",
+        rows[0]
+    );
     let last = rows.last().expect("rows");
     // yaw: goal 2048 - 228 ticks on the default (normal) mount = -20.04°.
     assert!((last[2] + 20.04).abs() < 0.01, "commanded yaw {}", last[2]);
     assert!((last[5] + 20.04).abs() < 0.5, "simulated yaw {}", last[5]);
+}
+
+/// Every check `tests/sdk/emanual_checks.py` makes, each an e-manual behaviour (the script
+/// cites the section beside it).
+const EMANUAL_CHECKS: [&str; 19] = [
+    "gain_defaults",
+    "indirect_address_defaults",
+    "goal_pwm",
+    "goal_current",
+    "goal_velocity",
+    "goal_position_limits",
+    "operating_mode_values",
+    "extended_position_mode",
+    "error_codes",
+    "indirect_address_and_data",
+    "realtime_tick",
+    "present_pwm",
+    "bus_watchdog_locks_every_goal",
+    "status_return_level_0",
+    "fast_bulk_read",
+    "clear_multi_turn",
+    "reboot_takes_its_boot_time",
+    "broadcast_factory_reset_all_is_ignored",
+    "duplicate_ids_collide",
+];
+
+#[test]
+fn the_simulated_servos_behave_as_the_e_manual_says_to_the_official_sdk() {
+    // The real-time clock: boot time, Realtime Tick and Bus Watchdog count wall time.
+    let (child, path) = start_sim(&[]);
+    let sdk = Command::new(python())
+        .arg(support::root().join("tests/sdk/emanual_checks.py"))
+        .arg(&path)
+        .output()
+        .expect("python runs");
+    interrupt(child);
+    assert!(
+        sdk.status.success(),
+        "SDK checks failed to run: {}",
+        String::from_utf8_lossy(&sdk.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&sdk.stdout).expect("JSON");
+    let checks = v.as_array().expect("a list of checks");
+    let names: Vec<&str> = checks.iter().filter_map(|c| c["name"].as_str()).collect();
+    assert_eq!(names, EMANUAL_CHECKS, "every check ran, in order");
+    let failed: Vec<String> = checks
+        .iter()
+        .filter(|c| c["ok"] != serde_json::json!(true))
+        .map(|c| format!("{} ({}): {}", c["name"], c["section"], c["detail"]))
+        .collect();
+    assert!(
+        failed.is_empty(),
+        "unlike the e-manual:\n{}",
+        failed.join("\n")
+    );
 }
 
 #[test]

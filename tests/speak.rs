@@ -390,7 +390,8 @@ fn a_sagging_pitch_is_reported_and_the_load_margin_keeps_it_within_its_limit() {
     // Without a margin the head, held at its 25° limit, sags past it under gravity: said so.
     let dir = tempfile::tempdir().expect("tempdir");
     let toml = dir.path().join("robot.toml");
-    let no_margin = nod::robot::DEFAULT_TOML.replace("load_margin_deg = 1.5", "load_margin_deg = 0.0");
+    let no_margin =
+        nod::robot::DEFAULT_TOML.replace("load_margin_deg = 1.5", "load_margin_deg = 0.0");
     assert_ne!(no_margin, nod::robot::DEFAULT_TOML);
     std::fs::write(&toml, no_margin).expect("write");
     let robot = toml.to_str().expect("utf-8");

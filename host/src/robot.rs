@@ -6,6 +6,7 @@
 //! out of range by [`nod_core::shaper::Config::validate`] and the bus checks here, naming the
 //! key and the allowed range.
 
+use nod_core::Axis;
 use nod_core::joint::{Direction, Joint};
 use nod_core::servo::Model;
 use nod_core::shaper::{self, Idle};
@@ -229,21 +230,13 @@ impl Robot {
                     )));
                 }
             };
-            let span = j.max_deg - j.min_deg;
-            let margin = j.load_margin_deg;
-            if !(0.0..=10.0).contains(&margin) || span - 2.0 * margin < 0.5 {
-                return Err(range(format!(
-                    "joints.{axis}.load_margin_deg = {margin} is outside 0..=10, or leaves less \
-                     than 0.5° between min_deg + margin and max_deg - margin"
-                )));
-            }
             Ok(Joint {
                 id: j.id,
                 model,
                 direction,
                 zero_offset: Ticks(j.zero_offset_ticks),
-                min: Degrees(j.min_deg + margin),
-                max: Degrees(j.max_deg - margin),
+                min: Degrees(j.min_deg),
+                max: Degrees(j.max_deg),
                 max_velocity: DegPerSec(j.max_velocity_deg_s),
                 max_acceleration: DegPerSec2(j.max_acceleration_deg_s2),
             })
@@ -254,7 +247,7 @@ impl Robot {
             joint("roll", &f.joints.roll)?,
         ];
         let axes = |p: &PerAxis| [p.pitch, p.yaw, p.roll];
-        let cfg = shaper::Config {
+        let mut cfg = shaper::Config {
             joints,
             control_rate_hz: f.control_rate_hz,
             gain: axes(&f.motion.gain),
@@ -269,6 +262,21 @@ impl Robot {
                 after_silence_s: f.motion.idle.after_silence_s,
             },
         };
+        cfg.validate().map_err(|e| range(e.to_string()))?;
+        // Then each joint is commanded its load margin inside the limits just checked.
+        let files = [&f.joints.pitch, &f.joints.yaw, &f.joints.roll];
+        for ((axis, j), file) in Axis::ALL.iter().zip(&mut cfg.joints).zip(files) {
+            let margin = file.load_margin_deg;
+            if !(0.0..=10.0).contains(&margin) || j.max.0 - j.min.0 - 2.0 * margin < 0.5 {
+                return Err(range(format!(
+                    "joints.{}.load_margin_deg = {margin} is outside 0..=10, or leaves less \
+                     than 0.5° between min_deg + margin and max_deg - margin",
+                    axis.name()
+                )));
+            }
+            j.min.0 += margin;
+            j.max.0 -= margin;
+        }
         cfg.validate().map_err(|e| range(e.to_string()))?;
         let ids = [joints[0].id, joints[1].id, joints[2].id];
         if ids[0] == ids[1] || ids[1] == ids[2] || ids[0] == ids[2] {
@@ -334,6 +342,12 @@ mod tests {
         assert_eq!(r.bus.baud_rate, 1_000_000);
         assert_eq!(r.shaper.joints.map(|j| j.id), [2, 1, 3]);
         assert_eq!(r.shaper.control_rate_hz, 100.0);
+        // Pitch is commanded 1.5° inside its ±25° limits (its load margin).
+        assert_eq!(r.limits[0], (Degrees(-25.0), Degrees(25.0)));
+        assert_eq!(
+            (r.shaper.joints[0].min, r.shaper.joints[0].max),
+            (Degrees(-23.5), Degrees(23.5))
+        );
     }
 
     #[test]
@@ -373,7 +387,21 @@ mod tests {
                 "bus.return_delay_time_us = 3 is outside 0..=508",
             ),
             (("id = 1", "id = 2"), "each joint needs its own servo ID"),
+            (
+                ("load_margin_deg = 1.5", "load_margin_deg = -1.0"),
+                "joints.pitch.load_margin_deg = -1 is outside 0..=10",
+            ),
         ];
+        // A margin that leaves no commanded range.
+        let narrow = DEFAULT_TOML
+            .replacen("min_deg = -25.0", "min_deg = -5.0", 1)
+            .replacen("max_deg = 25.0", "max_deg = 5.0", 1)
+            .replacen("load_margin_deg = 1.5", "load_margin_deg = 4.9", 1);
+        let e = Robot::parse(&narrow, None).expect_err("no range left");
+        assert!(
+            e.to_string().contains("joints.pitch.load_margin_deg = 4.9"),
+            "{e}"
+        );
         for ((from, to), needle) in cases {
             let e = with((from, to)).expect_err(needle).to_string();
             assert!(

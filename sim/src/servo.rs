@@ -344,17 +344,22 @@ impl Servo {
         let torque = self.table[usize::from(addr::TORQUE_ENABLE)] != 0;
         let mut at = a;
         while usize::from(at) < end {
-            let (size, access, eeprom, lo, hi) = match (table::entry(at), table::indirect::address_slot(at)) {
-                (Some(e), _) => (e.size, e.access, e.eeprom, e.min, e.max),
-                (None, Some(_)) => {
-                    let t = table::indirect::TARGETS;
-                    (2, Access::ReadWrite, false, *t.start(), *t.end())
-                }
-                (None, None) if table::ENTRIES.iter().any(|e| e.addr < at && at < e.addr + e.size) => {
-                    return Err(error::DATA_LENGTH);
-                }
-                (None, None) => return Err(error::ACCESS),
-            };
+            let (size, access, eeprom, lo, hi) =
+                match (table::entry(at), table::indirect::address_slot(at)) {
+                    (Some(e), _) => (e.size, e.access, e.eeprom, e.min, e.max),
+                    (None, Some(_)) => {
+                        let t = table::indirect::TARGETS;
+                        (2, Access::ReadWrite, false, *t.start(), *t.end())
+                    }
+                    (None, None)
+                        if table::ENTRIES
+                            .iter()
+                            .any(|e| e.addr < at && at < e.addr + e.size) =>
+                    {
+                        return Err(error::DATA_LENGTH);
+                    }
+                    (None, None) => return Err(error::ACCESS),
+                };
             let off = usize::from(at - a);
             let bytes = data
                 .get(off..off + usize::from(size))
@@ -514,8 +519,14 @@ impl Servo {
         let ticks = (turns * 4096) as f64;
         self.cleared_ticks += ticks;
         self.profile.position -= ticks;
-        self.set(addr::GOAL_POSITION, self.get(addr::GOAL_POSITION) - turns * 4096);
-        self.set(addr::PRESENT_POSITION, self.get(addr::PRESENT_POSITION) - turns * 4096);
+        self.set(
+            addr::GOAL_POSITION,
+            self.get(addr::GOAL_POSITION) - turns * 4096,
+        );
+        self.set(
+            addr::PRESENT_POSITION,
+            self.get(addr::PRESENT_POSITION) - turns * 4096,
+        );
         self.set(
             addr::POSITION_TRAJECTORY,
             self.get(addr::POSITION_TRAJECTORY) - turns * 4096,
@@ -577,6 +588,8 @@ impl Servo {
                 self.registered = None;
                 self.commanded = false;
                 self.boot_s = BOOT_S;
+                // The absolute encoder is read afresh: Present Position back within a turn.
+                self.cleared_ticks = 0.0;
                 unicast.then(|| (0, vec![]))
             }
             // Protocol 2.0 "Factory Reset": a broadcast with option 0xFF (reset everything,

@@ -32,12 +32,11 @@ impl Sample {
     /// The sample as a CSV row (no newline).
     /// A goal not yet commanded is an empty field.
     pub fn csv(&self) -> String {
-        let [gp, gy, gr] = self.goal_deg.map(|g| g.map_or(String::new(), |d| format!("{d:.3}")));
+        let [gp, gy, gr] = self
+            .goal_deg
+            .map(|g| g.map_or(String::new(), |d| format!("{d:.3}")));
         let [p, y, r] = self.present_deg;
-        format!(
-            "{:.3},{gp},{gy},{gr},{p:.3},{y:.3},{r:.3}",
-            self.time_s
-        )
+        format!("{:.3},{gp},{gy},{gr},{p:.3},{y:.3},{r:.3}", self.time_s)
     }
 }
 

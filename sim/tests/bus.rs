@@ -78,3 +78,47 @@ fn garbage_and_damaged_packets_are_skipped() {
     assert_eq!(replies.iter().map(|r| r.0).collect::<Vec<_>>(), [2]);
     assert!(bus.rejected >= 1);
 }
+
+#[test]
+fn servos_sharing_an_id_garble_each_others_replies() {
+    // Both act on a unicast write; their replies collide (no valid packet comes back).
+    let mut bus = Bus::new(vec![
+        Servo::new(Model::Xm430W350, 1),
+        Servo::new(Model::Xm430W350, 1),
+        Servo::new(Model::Xm430W350, 2),
+    ]);
+    assert!(send(&mut bus, &packet(1, ins::PING, &[])).is_empty());
+    assert!(send(&mut bus, &packet(1, ins::WRITE, &[65, 0, 1])).is_empty());
+    assert_eq!(bus.servo(1).map(|s| s.get(65)), Some(1));
+    let ids: Vec<u8> = send(&mut bus, &packet(0xFE, ins::PING, &[]))
+        .iter()
+        .map(|r| r.0)
+        .collect();
+    assert_eq!(ids, vec![2], "only the servo with its own ID is heard");
+}
+
+#[test]
+fn fast_bulk_read_joins_every_listed_servos_block_in_one_packet() {
+    let mut bus = head();
+    let mut reply = Vec::new();
+    // ID 1: Present Position (4 bytes); ID 3: Present Temperature (1 byte).
+    bus.receive(
+        &packet(
+            0xFE,
+            ins::FAST_BULK_READ,
+            &[1, 132, 0, 4, 0, 3, 146, 0, 1, 0],
+        ),
+        &mut reply,
+    );
+    let mut p = Parser::new();
+    let frames: Vec<_> = reply
+        .iter()
+        .filter_map(|&b| p.feed(b).ok().flatten())
+        .collect();
+    assert_eq!(frames.len(), 1, "one packet");
+    let d = p.params(&frames[0]).to_vec();
+    // error, id, 4 bytes, crc (2) | error, id, 1 byte (its crc is the packet's).
+    assert_eq!((d[0], d[1]), (0, 1));
+    assert_eq!(i32::from_le_bytes([d[2], d[3], d[4], d[5]]), 2048);
+    assert_eq!((d[8], d[9], d[10]), (0, 3, 30));
+}

@@ -214,6 +214,33 @@ fn a_vanished_servo_neither_answers_nor_hears() {
     assert_eq!(send(&mut w, 0xFE, ins::PING, &[]).len(), 2);
 }
 
+#[test]
+fn telemetry_records_what_was_commanded_or_nothing() {
+    let mut w = World::new(joints()).expect("head");
+    w.advance(0.02);
+    // Before torque on, no goal was commanded (the factory Goal Position is 0 ticks = −180°).
+    assert_eq!(w.goal_deg(), [None; 3]);
+    torque_on(&mut w);
+    goal(&mut w, 3, 2048 + 114);
+    w.schedule(&[(w.time_s() + 0.05, Event::Vanish(3))]);
+    w.advance(0.2);
+    // Roll vanished after its goal of +10°: that stays its goal (it hears no other).
+    let g = w.goal_deg();
+    assert!(g.iter().all(Option::is_some), "{g:?}");
+    assert!((g[2].expect("roll") - 10.02).abs() < 0.01, "{g:?}");
+    let rows = w.take_samples();
+    assert!(
+        rows[0].csv().contains(",,,"),
+        "no goals in row 0: {}",
+        rows[0].csv()
+    );
+    let last = rows.last().expect("rows").csv();
+    assert!(
+        last.split(',').nth(3).is_some_and(|r| r == "10.020"),
+        "{last}"
+    );
+}
+
 /// The same packets at the same simulated times give the same telemetry, bit for bit.
 #[test]
 fn a_replayed_run_gives_the_same_telemetry() {

@@ -203,7 +203,10 @@ fn hardware_errors_raise_the_alert_bit_until_reboot_and_factory_reset_restores_d
     assert_eq!(ask(&mut s, 5, ins::PING, &[])[0].0, error::ALERT);
     assert_eq!(ask(&mut s, 5, ins::REBOOT, &[]), vec![(0, vec![])]);
     // Protocol 2.0 "Reboot": the servo restarts, deaf until it has booted.
-    assert!(ask(&mut s, 5, ins::PING, &[]).is_empty(), "silent while booting");
+    assert!(
+        ask(&mut s, 5, ins::PING, &[]).is_empty(),
+        "silent while booting"
+    );
     s.tick(nod_sim::servo::BOOT_S);
     assert_eq!(ask(&mut s, 5, ins::PING, &[])[0].0, 0);
     ask(&mut s, 5, ins::WRITE, &[44, 0, 100, 0, 0, 0]);
@@ -268,4 +271,53 @@ proptest::proptest! {
         proptest::prop_assert!(replies.len() <= 1);
         proptest::prop_assert_eq!(s.get(addr::MODEL_NUMBER), 1020, "read-only entries stay");
     }
+}
+
+#[test]
+fn realtime_tick_counts_milliseconds_and_wraps_at_32767() {
+    // e-manual "Realtime Tick (120)": 0 ~ 32,767 ms.
+    let mut s = Servo::new(Model::Xm430W350, 1);
+    for _ in 0..250 {
+        s.tick(0.002);
+    }
+    assert_eq!(s.get(addr::REALTIME_TICK), 500);
+    for _ in 0..16_384 {
+        s.tick(0.002);
+    }
+    assert_eq!(s.get(addr::REALTIME_TICK), (500 + 32_768) % 32_768);
+}
+
+#[test]
+fn clear_works_only_standing_still_and_with_its_key() {
+    // Protocol 2.0 "Clear": option 0x01 then 0x44 0x58 0x4C 0x22; refused while moving.
+    let mut s = Servo::new(Model::Xm430W350, 1);
+    ask(&mut s, 1, ins::WRITE, &[addr::OPERATING_MODE as u8, 0, 4]);
+    ask(&mut s, 1, ins::WRITE, &[addr::TORQUE_ENABLE as u8, 0, 1]);
+    ask(&mut s, 1, ins::WRITE, &[112, 0, 50, 0, 0, 0]); // Profile Velocity
+    ask(&mut s, 1, ins::WRITE, &[116, 0, 0x00, 0x30, 0, 0]); // 12288: three turns
+    s.tick(0.01);
+    let clear = [0x01, 0x44, 0x58, 0x4C, 0x22];
+    assert_eq!(
+        ask(&mut s, 1, ins::CLEAR, &clear),
+        vec![(error::RESULT_FAIL, vec![])],
+        "moving"
+    );
+    for _ in 0..4000 {
+        s.tick(0.005);
+    }
+    assert_eq!(s.get(addr::PRESENT_POSITION), 12288);
+    assert_eq!(
+        ask(&mut s, 1, ins::CLEAR, &[0x01, 0, 0, 0, 0]),
+        vec![(error::DATA_RANGE, vec![])],
+        "wrong key"
+    );
+    assert_eq!(ask(&mut s, 1, ins::CLEAR, &clear), vec![(0, vec![])]);
+    assert_eq!(s.get(addr::PRESENT_POSITION), 0);
+    assert_eq!(
+        s.get(addr::GOAL_POSITION),
+        0,
+        "the goal moves with it: no jump"
+    );
+    s.tick(0.01);
+    assert_eq!(s.get(addr::PRESENT_POSITION), 0, "and stays cleared");
 }

@@ -47,7 +47,9 @@ pub fn plan<'a>(robot: &Robot, trajectory: &'a Trajectory, on_fault: Torque) -> 
         health_every: 10,
         lead_s: 0.0,
         watchdog_ms: robot.bus.watchdog_ms,
-        limits_deg: robot.limits.map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0))),
+        limits_deg: robot
+            .limits
+            .map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0))),
     }
 }
 

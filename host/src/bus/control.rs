@@ -162,7 +162,9 @@ impl<'a> Plan<'a> {
             health_every: (robot.shaper.control_rate_hz / 10.0).round().max(1.0) as u32,
             lead_s: 0.0,
             watchdog_ms: robot.bus.watchdog_ms,
-            limits_deg: robot.limits.map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0))),
+            limits_deg: robot
+                .limits
+                .map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0))),
         }
     }
 }

@@ -117,7 +117,9 @@ impl Servos {
         };
         body.copy_from_slice(data);
         p[..2].copy_from_slice(&address.to_le_bytes());
-        self.link.transfer::<0>(id, WRITE, &p[..2 + data.len()]).map(|_| ())
+        self.link
+            .transfer::<0>(id, WRITE, &p[..2 + data.len()])
+            .map(|_| ())
     }
 
     /// Pings each joint's servo and checks it is the configured model.

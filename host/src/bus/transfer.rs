@@ -196,11 +196,13 @@ impl Link {
         params: &[u8],
     ) -> Result<([u8; N], bool), BusError> {
         let mut p = [0u8; MAX_PARAMS];
-        let p = p.get_mut(..params.len()).ok_or_else(|| BusError::Protocol {
-            id,
-            axis: self.axis_of(id),
-            detail: format!("an instruction with {} parameters", params.len()),
-        })?;
+        let p = p
+            .get_mut(..params.len())
+            .ok_or_else(|| BusError::Protocol {
+                id,
+                axis: self.axis_of(id),
+                detail: format!("an instruction with {} parameters", params.len()),
+            })?;
         p.copy_from_slice(params);
         self.exchange::<N>(id, instruction, p, false)
     }

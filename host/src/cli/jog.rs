@@ -100,7 +100,9 @@ pub fn run(args: &Args) -> Result<()> {
     c.settle(settle);
     let (now, _) = c.servos.present()?;
     let at = joints[i].to_degrees(now[i]);
-    let limits = robot.limits.map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0)));
+    let limits = robot
+        .limits
+        .map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0)));
     let mut past = [0.0; 3];
     past[i] = nod::bus::control::past_limit(f64::from(at.0), limits[i]);
     super::speak::report_past_limits("nod jog", past);
