@@ -35,6 +35,8 @@ unit:
 	$(CARGO) test --workspace --release --features nod/sim
 	# The patched dynamixel2's own tests, nod's stuffing cases among them (NOD-PATCH.md).
 	$(CARGO) test --manifest-path vendor/dynamixel2/Cargo.toml --release --lib --target-dir target
+	# tests/speak.rs's hardware twins, through `nod sim`'s pty as through a robot's port.
+	scripts/hardware_twins_on_sim
 
 ## Coverage-guided fuzzing of every parser and decoder, 7 s per target (49 s in all).
 fuzz:

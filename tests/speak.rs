@@ -1,8 +1,16 @@
 //! Driving the servos end to end: the Dynamixel backend and the control loop against the
-//! simulated head over its pty (lockstep), and — with `NOD_PORT=/dev/ttyUSB0` — the same test
-//! bodies against a real robot configured by `NOD_ROBOT` (default: the built-in robot.toml).
-//! Every fault the simulator can inject: no panic, no setpoint outside a limit, no jump, a
-//! clear error, and the head ends at neutral, holding or limp as configured.
+//! simulated head over its pty (lockstep), every fault the simulator can inject: no panic, no
+//! setpoint outside a limit, no jump, a clear error, and the head ends at neutral, holding or
+//! limp as configured.
+//!
+//! Every test body that can run on a robot has an `#[ignore]`d hardware twin (`…_on_hardware`),
+//! the same body on the robot at `NOD_PORT` (configured by `NOD_ROBOT`, default the built-in
+//! robot.toml), run with
+//! `NOD_PORT=/dev/ttyUSB0 cargo test --release --features sim --test speak -- --ignored`.
+//! Simulated only, for a reason: the injected faults (retries, a lost or overloaded servo, the
+//! port going away, the fault report of `nod speak`), `--render` and `--telemetry` (simulator
+//! outputs), a port that does not exist, the default head's gravity sag, and servos set up to
+//! refuse goals (that test rewrites the servos' position limits behind nod's back).
 
 use nod::bus::control::{RunError, StepClock, Summary, WallClock, run};
 use nod::bus::servos::BusError;
@@ -12,13 +20,14 @@ use nod_sim::table::addr;
 use nod_sim::world::World;
 use std::sync::atomic::AtomicBool;
 use support::head::{
-    assert_ends_at_neutral, assert_safe, drive, open, plan, robot, sim, wild_trajectory, with_fault,
+    Rig, assert_ends_at_neutral, assert_safe, drive, open, plan, robot, sim, wild_trajectory,
+    with_fault,
 };
 
-/// The test body shared by the simulated head and a real robot.
-fn full_run_is_safe_and_ends_at_neutral(port: &str, lockstep: bool) -> Summary {
+/// A clean run of the wild trajectory: inside the limits, no jump, ends at neutral.
+fn full_run_is_safe_and_ends_at_neutral(rig: &Rig) -> Summary {
     let robot = robot();
-    let s = drive(&robot, port, lockstep, Torque::Hold).expect("a clean run");
+    let s = drive(&robot, &rig.port(), rig.is_lockstep(), Torque::Hold).expect("a clean run");
     assert_safe(&robot, &s);
     assert_ends_at_neutral(&robot, &s, &[0, 1, 2]);
     let limited = s.time_at_limit_s.iter().filter(|t| **t > 0.1).count();
@@ -40,10 +49,13 @@ fn full_run_is_safe_and_ends_at_neutral(port: &str, lockstep: bool) -> Summary {
 #[test]
 fn a_run_on_the_simulated_head_is_safe_and_ends_at_neutral_then_limp() {
     let robot = robot();
-    let server = sim(&robot, [0.0; 3], "");
-    let s = full_run_is_safe_and_ends_at_neutral(&server.path().display().to_string(), true);
+    let rig = Rig::lockstep(&robot);
+    let s = full_run_is_safe_and_ends_at_neutral(&rig);
     assert_eq!(s.retries, 0);
     assert!(s.setpoints > 300, "{} setpoints", s.setpoints);
+    let Rig::Sim(server) = &rig else {
+        unreachable!()
+    };
     let world = server.world();
     // Default at_end = "torque-off".
     for j in robot.shaper.joints {
@@ -58,31 +70,19 @@ fn a_run_on_the_simulated_head_is_safe_and_ends_at_neutral_then_limp() {
 }
 
 #[test]
-fn a_run_on_the_real_robot_when_nod_port_is_set() {
-    let Some(port) = std::env::var_os("NOD_PORT") else {
-        eprintln!(
-            "skipped: NOD_PORT is not set (set it to the robot's serial port to run this on hardware)"
-        );
-        return;
-    };
-    let s = full_run_is_safe_and_ends_at_neutral(&port.to_string_lossy(), false);
+#[ignore = "needs a robot: NOD_PORT=/dev/ttyUSB0 cargo test --release --features sim --test speak -- --ignored"]
+fn a_run_is_safe_and_ends_at_neutral_on_hardware() {
+    let s = full_run_is_safe_and_ends_at_neutral(&Rig::hardware());
     eprintln!(
         "real robot: {} setpoints, {} retries",
         s.setpoints, s.retries
     );
 }
 
-#[test]
-fn motion_starts_from_where_the_head_is() {
+/// The first setpoint is where the head is: no jump at the start.
+fn motion_starts_from_where_the_head_is(rig: &Rig) -> Summary {
     let robot = robot();
-    let server = sim(&robot, [-10.0, 30.0, 8.0], "");
-    let s = drive(
-        &robot,
-        &server.path().display().to_string(),
-        true,
-        Torque::Hold,
-    )
-    .expect("run");
+    let s = drive(&robot, &rig.port(), rig.is_lockstep(), Torque::Hold).expect("run");
     for i in 0..3 {
         let first = s.setpoints_deg[0][i];
         assert!(
@@ -91,23 +91,37 @@ fn motion_starts_from_where_the_head_is() {
             s.start_present_deg[i]
         );
     }
+    assert_safe(&robot, &s);
+    s
+}
+
+#[test]
+fn motion_starts_from_where_the_simulated_head_is() {
+    let robot = robot();
+    let s = motion_starts_from_where_the_head_is(&Rig::Sim(sim(&robot, [-10.0, 30.0, 8.0], "")));
     assert!(
         (s.start_present_deg[1] - 30.0).abs() < 0.2,
         "{:?}",
         s.start_present_deg
     );
-    assert_safe(&robot, &s);
 }
 
 #[test]
-fn ctrl_c_eases_to_neutral_before_torque_off() {
+#[ignore = "needs a robot: NOD_PORT=/dev/ttyUSB0 cargo test --release --features sim --test speak -- --ignored"]
+fn motion_starts_from_where_the_head_is_on_hardware() {
+    motion_starts_from_where_the_head_is(&Rig::hardware());
+}
+
+/// Ctrl-C 1.2 s in: the run stops early, eased to neutral, safe.
+fn ctrl_c_eases_to_neutral_before_torque_off(rig: &Rig) {
     let robot = robot();
-    let server = sim(&robot, [0.0; 3], "");
     let traj = wild_trajectory();
-    let mut servos = open(&robot, &server);
+    let mut servos =
+        nod::bus::servos::Servos::open(&rig.port(), robot.bus.baud_rate, robot.shaper.joints)
+            .expect("open");
     let stop = AtomicBool::new(false);
-    struct StopAt<'a>(StepClock, &'a AtomicBool);
-    impl nod::bus::control::Clock for StopAt<'_> {
+    struct StopAt<'a, C>(C, &'a AtomicBool);
+    impl<C: nod::bus::control::Clock> nod::bus::control::Clock for StopAt<'_, C> {
         fn now_s(&self) -> f64 {
             self.0.now_s()
         }
@@ -118,17 +132,38 @@ fn ctrl_c_eases_to_neutral_before_torque_off() {
             }
         }
     }
-    let s = run(
-        &mut servos,
-        &plan(&robot, &traj, Torque::Hold),
-        &mut StopAt(StepClock::default(), &stop),
-        &stop,
-    )
+    let plan = plan(&robot, &traj, Torque::Hold);
+    let s = if rig.is_lockstep() {
+        run(
+            &mut servos,
+            &plan,
+            &mut StopAt(StepClock::default(), &stop),
+            &stop,
+        )
+    } else {
+        run(
+            &mut servos,
+            &plan,
+            &mut StopAt(WallClock::start(), &stop),
+            &stop,
+        )
+    }
     .expect("run");
     assert!(s.interrupted);
     assert!(s.duration_s < 3.0, "stopped early: {}", s.duration_s);
     assert_safe(&robot, &s);
     assert_ends_at_neutral(&robot, &s, &[0, 1, 2]);
+}
+
+#[test]
+fn ctrl_c_eases_the_simulated_head_to_neutral_before_torque_off() {
+    ctrl_c_eases_to_neutral_before_torque_off(&Rig::lockstep(&robot()));
+}
+
+#[test]
+#[ignore = "needs a robot: NOD_PORT=/dev/ttyUSB0 cargo test --release --features sim --test speak -- --ignored"]
+fn ctrl_c_eases_to_neutral_before_torque_off_on_hardware() {
+    ctrl_c_eases_to_neutral_before_torque_off(&Rig::hardware());
 }
 
 #[test]
@@ -243,25 +278,36 @@ mod support;
 
 /// The README's main command: `nod speak` with no flags (bundled sample, bundled model, the
 /// simulated head) — here in lockstep so the test is quick — prints its summary.
-#[test]
-fn nod_speak_with_no_robot_drives_the_simulated_head_and_prints_a_summary() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let telemetry = dir.path().join("t.csv");
+/// `nod speak` on the rig (`extra` arguments after its target): it succeeds and prints the
+/// summary; returns its stderr.
+fn nod_speak_prints_a_summary(rig: &Rig, dir: &std::path::Path, extra: &[&str]) -> String {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_nod"))
-        .current_dir(dir.path())
-        .args(["speak", "--lockstep", "--telemetry", "t.csv"])
+        .current_dir(dir)
+        .arg("speak")
+        .args(rig.cli())
+        .args(extra)
         .output()
         .expect("nod runs");
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "{err}");
     assert!(
-        err.contains("simulated head:") && err.contains("setpoints"),
+        err.contains("setpoints") && err.contains("bus errors retried"),
         "{err}"
     );
     assert!(
         err.contains("peak angles pitch") && err.contains("time at limits"),
         "{err}"
     );
+    err
+}
+
+#[test]
+fn nod_speak_with_no_robot_drives_the_simulated_head_and_prints_a_summary() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let telemetry = dir.path().join("t.csv");
+    let rig = Rig::lockstep(&robot());
+    let err = nod_speak_prints_a_summary(&rig, dir.path(), &["--lockstep", "--telemetry", "t.csv"]);
+    assert!(err.contains("simulated head:"), "{err}");
     let csv = std::fs::read_to_string(&telemetry).expect("telemetry");
     let (_, rows) = support::parse_csv(&csv);
     let moved = rows.iter().map(|r| r[5].abs()).fold(0.0f64, f64::max);
@@ -271,6 +317,13 @@ fn nod_speak_with_no_robot_drives_the_simulated_head_and_prints_a_summary() {
         last[1..4].iter().all(|a| a.abs() < 0.1),
         "ends commanded at neutral: {last:?}"
     );
+}
+
+#[test]
+#[ignore = "needs a robot: NOD_PORT=/dev/ttyUSB0 cargo test --release --features sim --test speak -- --ignored"]
+fn nod_speak_drives_the_robot_and_prints_a_summary_on_hardware() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    nod_speak_prints_a_summary(&Rig::hardware(), dir.path(), &["--no-audio"]);
 }
 
 #[test]
@@ -331,48 +384,77 @@ fn nod_speak_render_writes_a_video_with_the_speech() {
     );
 }
 
-#[test]
-fn scan_config_apply_and_jog_work_on_the_simulated_head() {
-    let out = support::nod(&["scan", "--sim"]);
+/// `nod ARGS… <rig>`.
+fn nod_on(rig: &Rig, args: &[&str]) -> std::process::Output {
+    let target = rig.cli();
+    let mut all: Vec<&str> = args.to_vec();
+    all.extend(target.iter().map(String::as_str));
+    support::nod(&all)
+}
+
+/// `nod scan`, `nod config apply` and `nod jog` on the rig.
+fn scan_config_apply_and_jog(rig: &Rig) {
+    let robot = robot();
+    let out = nod_on(rig, &["scan"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success());
-    for id in [1, 2, 3] {
+    for j in robot.shaper.joints {
         assert!(
-            text.contains(&format!("ID   {id}  XM430-W350   firmware 48")),
+            text.contains(&format!("ID {:>3}  {}", j.id, j.model.name())),
             "{text}"
         );
     }
-    let out = support::nod(&["config", "apply", "--sim"]);
+    let out = nod_on(rig, &["config", "apply"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // Default yaw limits ±60° around 2048 on a normal mount: 2048 ∓ 683 ticks.
+    let yaw = robot.shaper.joints[1];
+    let (a, b) = (yaw.to_ticks(yaw.min).0, yaw.to_ticks(yaw.max).0);
     assert!(
-        text.contains("yaw   ID   1  Min Position Limit         1365"),
+        text.contains(&format!(
+            "yaw   ID {:>3}  Min Position Limit {:>12}",
+            yaw.id,
+            a.min(b)
+        )),
         "{text}"
     );
     assert!(
-        text.contains("yaw   ID   1  Max Position Limit         2731"),
+        text.contains(&format!("Bus Watchdog {:>15}", robot.bus.watchdog_ms / 20)),
         "{text}"
     );
-    assert!(text.contains("Bus Watchdog               5"), "{text}");
-    let out = support::nod(&["jog", "yaw", "--to", "30", "--sim"]);
-    let text = String::from_utf8_lossy(&out.stdout);
+    // Halfway to yaw's upper limit, and well past pitch's.
+    let half = format!("{:.1}", yaw.max.0 / 2.0);
+    let out = nod_on(rig, &["jog", "yaw", "--to", &half]);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let present = jogged_to(&out);
-    assert!((present - 30.0).abs() < 0.5, "{text}");
-    let out = support::nod(&["jog", "pitch", "--step", "-90", "--sim"]);
+    assert!(
+        (present - f64::from(yaw.max.0) / 2.0).abs() < 0.5,
+        "{present}"
+    );
+    let out = nod_on(rig, &["jog", "pitch", "--step", "-90"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("outside pitch's limits"), "{err}");
-    let out = support::nod(&["jog", "elbow", "--to", "3", "--sim"]);
+    let out = nod_on(rig, &["jog", "elbow", "--to", "3"]);
     assert!(!out.status.success());
+}
+
+#[test]
+fn scan_config_apply_and_jog_work_on_the_simulated_head() {
+    // Each command gets a fresh simulated head of its own (`--sim`).
+    scan_config_apply_and_jog(&Rig::lockstep(&robot()));
+}
+
+#[test]
+#[ignore = "needs a robot: NOD_PORT=/dev/ttyUSB0 cargo test --release --features sim --test speak -- --ignored"]
+fn scan_config_apply_and_jog_on_hardware() {
+    scan_config_apply_and_jog(&Rig::hardware());
 }
 
 /// The jogged joint's present angle, from `nod jog`'s line.
@@ -434,13 +516,13 @@ fn a_real_port_that_does_not_exist_is_a_clear_error() {
     );
 }
 
-/// Ctrl-C on the real binary: the head eases to neutral, the summary says so, exit status 0.
-#[test]
-fn ctrl_c_on_nod_speak_eases_out_and_exits_cleanly() {
-    let dir = tempfile::tempdir().expect("tempdir");
+/// Ctrl-C on the real binary 1.5 s in: the summary says so, exit status 0; returns stderr.
+fn ctrl_c_on_nod_speak(rig: &Rig, dir: &std::path::Path, extra: &[&str]) -> String {
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_nod"))
-        .current_dir(dir.path())
-        .args(["speak", "--no-audio", "--telemetry", "t.csv"])
+        .current_dir(dir)
+        .args(["speak", "--no-audio"])
+        .args(rig.cli())
+        .args(extra)
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("nod speak starts");
@@ -451,15 +533,33 @@ fn ctrl_c_on_nod_speak_eases_out_and_exits_cleanly() {
         .expect("kill");
     assert!(killed.success());
     let out = child.wait_with_output().expect("exits");
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "{err}");
     assert!(err.contains("(interrupted)"), "{err}");
+    err
+}
+
+#[test]
+fn ctrl_c_on_nod_speak_eases_out_and_exits_cleanly() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    ctrl_c_on_nod_speak(
+        &Rig::lockstep(&robot()),
+        dir.path(),
+        &["--telemetry", "t.csv"],
+    );
     let csv = std::fs::read_to_string(dir.path().join("t.csv")).expect("telemetry");
     let last: Vec<f64> = support::parse_csv(&csv).1.pop().expect("rows");
     assert!(
         last[1..4].iter().all(|a| a.abs() < 0.1),
         "eased to neutral: {last:?}"
     );
+}
+
+#[test]
+#[ignore = "needs a robot: NOD_PORT=/dev/ttyUSB0 cargo test --release --features sim --test speak -- --ignored"]
+fn ctrl_c_on_nod_speak_eases_out_and_exits_cleanly_on_hardware() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    ctrl_c_on_nod_speak(&Rig::hardware(), dir.path(), &[]);
 }
 
 /// The simulated head on the real-time clock: its Bus Watchdog counts wall time, as a real
@@ -511,24 +611,16 @@ impl nod::bus::control::Clock for Stalling {
     }
 }
 
-fn watchdogs_fired(server: &Server, robot: &Robot) -> Vec<bool> {
-    let world = server.world();
-    robot
-        .shaper
-        .joints
-        .iter()
-        .map(|j| world.bus().servo(j.id).expect("servo").watchdog_tripped())
-        .collect()
-}
-
-/// The wild trajectory on the real-time simulated head, its clock standing still for 300 ms
-/// at 1 s (`tell`: as [`Stalling`]).
-fn run_through_a_stall(tell: bool) -> (Robot, Server, Result<Summary, RunError>) {
+/// The wild trajectory on the rig on the wall clock (the simulated head in real time: its
+/// Bus Watchdog counts wall time, as a real servo's does), its clock standing still for
+/// 300 ms at 1 s (`tell`: as [`Stalling`]).
+fn run_through_a_stall(rig: &Rig, tell: bool) -> (Robot, Result<Summary, RunError>) {
     let robot = robot();
     assert!(robot.bus.watchdog_ms > 0 && robot.bus.watchdog_ms < 300);
-    let server = realtime_sim(&robot);
     let traj = wild_trajectory();
-    let mut servos = open(&robot, &server);
+    let mut servos =
+        nod::bus::servos::Servos::open(&rig.port(), robot.bus.baud_rate, robot.shaper.joints)
+            .expect("open");
     let mut clock = Stalling {
         wall: WallClock::start(),
         at_s: 1.0,
@@ -538,12 +630,11 @@ fn run_through_a_stall(tell: bool) -> (Robot, Server, Result<Summary, RunError>)
     let stop = AtomicBool::new(false);
     let plan = plan(&robot, &traj, Torque::Hold);
     let r = run(&mut servos, &plan, &mut clock, &stop);
-    (robot, server, r)
+    (robot, r)
 }
 
-#[test]
-fn while_the_clock_stands_still_the_loop_holds_and_the_watchdog_stays_quiet() {
-    let (robot, server, r) = run_through_a_stall(true);
+fn while_the_clock_stands_still_the_loop_holds(rig: &Rig) -> Summary {
+    let (robot, r) = run_through_a_stall(rig, true);
     let s = r.expect("a stalled sound is not a fault");
     // 300 ms at 100 Hz, give or take the period the stall starts in (fewer when sleeps overshoot
     // on a busy machine).
@@ -552,21 +643,36 @@ fn while_the_clock_stands_still_the_loop_holds_and_the_watchdog_stays_quiet() {
         "held {} periods",
         s.held_periods
     );
-    assert_eq!(watchdogs_fired(&server, &robot), vec![false; 3]);
+    assert_eq!(rig.watchdogs_fired(&robot), vec![false; 3]);
     // Holding kept the bus busy: no silence near the 100 ms watchdog.
     assert!(
         s.max_silence_s < 0.05,
         "longest silence {} s",
         s.max_silence_s
     );
-    // Every goal packet sent was taken (a servo the watchdog stopped refuses them).
-    assert_eq!(server.goal_arrivals().len() as u64, s.setpoints);
     assert_safe(&robot, &s);
+    s
 }
 
 #[test]
-fn a_host_silent_for_longer_than_the_watchdog_is_told_and_the_head_stays_safe() {
-    let (robot, server, r) = run_through_a_stall(false);
+fn while_the_clock_stands_still_the_loop_holds_and_the_watchdog_stays_quiet() {
+    let rig = Rig::Sim(realtime_sim(&robot()));
+    let s = while_the_clock_stands_still_the_loop_holds(&rig);
+    // Every goal packet sent was taken (a servo the watchdog stopped refuses them).
+    let Rig::Sim(server) = &rig else {
+        unreachable!()
+    };
+    assert_eq!(server.goal_arrivals().len() as u64, s.setpoints);
+}
+
+#[test]
+#[ignore = "needs a robot: NOD_PORT=/dev/ttyUSB0 cargo test --release --features sim --test speak -- --ignored"]
+fn while_the_clock_stands_still_the_loop_holds_on_hardware() {
+    while_the_clock_stands_still_the_loop_holds(&Rig::hardware());
+}
+
+fn a_host_silent_for_longer_than_the_watchdog_is_told(rig: &Rig) {
+    let (robot, r) = run_through_a_stall(rig, false);
     let e = r.expect_err("the servos stopped taking goals");
     assert!(
         matches!(e.error, BusError::WatchdogFired { .. }),
@@ -578,7 +684,7 @@ fn a_host_silent_for_longer_than_the_watchdog_is_told_and_the_head_stays_safe() 
         "{}",
         e.error
     );
-    assert!(watchdogs_fired(&server, &robot).iter().all(|&f| f));
+    assert!(rig.watchdogs_fired(&robot).iter().all(|&f| f));
     // The summary shows the silence that did it.
     assert!(
         (0.29..0.6).contains(&e.summary.max_silence_s),
@@ -592,6 +698,17 @@ fn a_host_silent_for_longer_than_the_watchdog_is_told_and_the_head_stays_safe() 
         e.summary.duration_s
     );
     assert_safe(&robot, &e.summary);
+}
+
+#[test]
+fn a_host_silent_for_longer_than_the_watchdog_is_told_and_the_head_stays_safe() {
+    a_host_silent_for_longer_than_the_watchdog_is_told(&Rig::Sim(realtime_sim(&robot())));
+}
+
+#[test]
+#[ignore = "needs a robot: NOD_PORT=/dev/ttyUSB0 cargo test --release --features sim --test speak -- --ignored"]
+fn a_host_silent_for_longer_than_the_watchdog_is_told_on_hardware() {
+    a_host_silent_for_longer_than_the_watchdog_is_told(&Rig::hardware());
 }
 
 #[test]

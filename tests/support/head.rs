@@ -114,6 +114,86 @@ pub fn assert_ends_at_neutral(robot: &Robot, s: &Summary, axes: &[usize]) {
     }
 }
 
+/// How to run the hardware twins of the tests (they are `#[ignore]`d without a robot).
+pub const ON_HARDWARE: &str = "needs a robot: NOD_PORT=/dev/ttyUSB0 [NOD_ROBOT=robot.toml] \
+     cargo test --release --features sim --test speak -- --ignored";
+
+/// Where a test body runs: the simulated head, or the robot on `NOD_PORT` (configured by
+/// `NOD_ROBOT`, default the built-in robot.toml).
+pub enum Rig {
+    /// The simulated head, served in-process.
+    Sim(Server),
+    /// A real robot's serial port.
+    Robot(String),
+}
+
+impl Rig {
+    /// The simulated head at rest, in lockstep.
+    pub fn lockstep(robot: &Robot) -> Self {
+        Self::Sim(sim(robot, [0.0; 3], ""))
+    }
+
+    /// The robot on `NOD_PORT`; a hardware twin run without it fails saying how to run it.
+    pub fn hardware() -> Self {
+        let port = std::env::var("NOD_PORT").unwrap_or_else(|_| panic!("{ON_HARDWARE}"));
+        Self::Robot(port)
+    }
+
+    /// The serial port to open.
+    pub fn port(&self) -> String {
+        match self {
+            Self::Sim(server) => server.path().display().to_string(),
+            Self::Robot(port) => port.clone(),
+        }
+    }
+
+    /// Whether time is simulated (lockstep).
+    pub fn is_lockstep(&self) -> bool {
+        matches!(self, Self::Sim(s) if s.is_lockstep())
+    }
+
+    /// The `nod` arguments that drive this rig from the command line (`--sim`, or the robot's
+    /// port and its robot.toml).
+    pub fn cli(&self) -> Vec<String> {
+        match self {
+            Self::Sim(_) => vec!["--sim".into()],
+            Self::Robot(port) => {
+                let mut a = vec!["--port".to_string(), port.clone()];
+                if let Ok(r) = std::env::var("NOD_ROBOT") {
+                    a.extend(["--robot".to_string(), r]);
+                }
+                a
+            }
+        }
+    }
+
+    /// Which joints' Bus Watchdog has fired: the simulated servos' state, or read over the
+    /// bus from the real ones.
+    pub fn watchdogs_fired(&self, robot: &Robot) -> Vec<bool> {
+        match self {
+            Self::Sim(server) => {
+                let world = server.world();
+                robot
+                    .shaper
+                    .joints
+                    .iter()
+                    .map(|j| world.bus().servo(j.id).expect("servo").watchdog_tripped())
+                    .collect()
+            }
+            Self::Robot(port) => {
+                let mut servos =
+                    Servos::open(port, robot.bus.baud_rate, robot.shaper.joints).expect("open");
+                robot
+                    .shaper
+                    .joints
+                    .iter()
+                    .map(|j| servos.read_value(j.id, 98, 1).expect("Bus Watchdog") == 0xFF)
+                    .collect()
+            }
+        }
+    }
+}
+
 /// Runs the wild trajectory on `port`, in lockstep (simulated) or on the wall clock (real).
 pub fn drive(
     robot: &Robot,
