@@ -1,7 +1,8 @@
 //! nod's motion metrics against other libraries' outputs (`tests/fixtures/motion`, made by
 //! `make_motion_fixture.py` beside it): librosa's onset detector, numpy/scipy kinematics,
 //! histograms, Hellinger distance, motion beats (scipy's `argrelextrema`) and the Fréchet
-//! distance (`scipy.linalg.sqrtm`).
+//! distance (`scipy.linalg.sqrtm`); and every per-clip score of `nod eval` against
+//! `tests/fixtures/metrics` (`make_score_fixture.py`: numpy, scipy, scikit-learn).
 
 mod support;
 
@@ -9,7 +10,9 @@ use nod::audio::SpeechFile;
 use nod::corpus::Angles;
 use nod::eval::frechet::{DIM, frechet_distance};
 use nod::eval::kinematics::{hellinger_speed_accel, kinematics, mean, motion_beats_s};
-use nod::eval::metrics::{BEAT_SIGMA_S, beat_consistency};
+use nod::eval::metrics::{
+    BEAT_SIGMA_S, Reference, beat_consistency, onset_alignment, score, speech_frames,
+};
 use nod::eval::onsets::{onset_frames, onset_strength};
 use serde_json::Value;
 use support::root;
@@ -103,4 +106,68 @@ fn frechet_distance_matches_scipy() {
     let ours = frechet_distance(&rows(&f["a"]), &rows(&f["b"])).expect("distance");
     let want = f["distance"].as_f64().expect("distance");
     assert!((ours - want).abs() < 1e-6 * want, "{ours} vs {want}");
+}
+
+#[test]
+fn every_clip_score_matches_numpy_scipy_and_sklearn() {
+    let v = support::fixture_json("tests/fixtures/metrics/score_cases.json");
+    for (i, c) in v["cases"].as_array().expect("cases").iter().enumerate() {
+        let (truth, pred) = (angles(&c["truth"]), angles(&c["pred"]));
+        let flags = |key: &str| -> Vec<bool> {
+            c[key]
+                .as_array()
+                .expect(key)
+                .iter()
+                .map(|b| b.as_bool().expect("bool"))
+                .collect()
+        };
+        let valid = flags("valid");
+        let log_energy: Vec<f32> = numbers(&c["log_energy"])
+            .iter()
+            .map(|&e| e as f32)
+            .collect();
+        let speech = speech_frames(&log_energy);
+        assert_eq!(speech, flags("speech"), "case {i}: speech frames");
+        let std = numbers(&c["train_std"]);
+        let reference = Reference::from_parts(
+            &truth,
+            &valid,
+            speech.clone(),
+            vec![0.5, 1.5],
+            [std[0] as f32, std[1] as f32, std[2] as f32],
+        );
+        let s = score(&pred, &reference, 1);
+        let close = |ours: Option<f64>, key: &str, tol: f64| {
+            let want = c[key].as_f64().expect(key);
+            let ours = ours.unwrap_or_else(|| panic!("case {i}: no {key}"));
+            assert!(
+                (ours - want).abs() <= tol * want.abs().max(1.0),
+                "case {i} {key}: {ours} vs {want}"
+            );
+        };
+        close(s.mse, "mse", 1e-6);
+        close(s.rmse_deg, "rmse_deg", 1e-6);
+        // scikit-learn's CCA iterates to a tolerance; nod solves it in closed form.
+        close(s.cca, "cca", 1e-5);
+        close(s.cca_control, "cca_control", 1e-5);
+        close(s.sync_gain, "sync_gain", 2e-5);
+        for k in 0..3 {
+            let want = c["r"][k].as_f64().expect("r");
+            let ours = s.r[k].expect("r");
+            assert!(
+                (ours - want).abs() < 1e-6,
+                "case {i} r[{k}]: {ours} vs {want}"
+            );
+        }
+        close(s.stillness_ratio, "stillness_ratio", 1e-6);
+        close(s.amplitude_ratio, "amplitude_ratio", 1e-6);
+        close(s.velocity_ratio, "velocity_ratio", 1e-6);
+        close(s.speed_deg_s, "speed_deg_s", 1e-6);
+        let shifts: Vec<usize> = numbers(&c["shifts"]).iter().map(|&x| x as usize).collect();
+        close(
+            onset_alignment(&pred, &speech, &shifts),
+            "onset_alignment",
+            1e-9,
+        );
+    }
 }

@@ -309,7 +309,36 @@ fn train_predict_and_eval_end_to_end() {
             assert!(m.get(key).is_some(), "{} lacks {key}", m["name"]);
         }
     }
-    assert!(v["methods"][0]["cca"].as_f64().expect("bp cca") > 0.0);
+    // The held-out clip's pitch follows its energy: a working pipeline (features in time with
+    // the audio, the axes in order, a model that learnt) predicts it on a clip it never saw,
+    // far better than every baseline; the scorer rates the recorded motion perfectly.
+    let method = |name: &str| -> &serde_json::Value {
+        v["methods"]
+            .as_array()
+            .expect("methods")
+            .iter()
+            .find(|m| m["name"] == name)
+            .unwrap_or_else(|| panic!("{name}"))
+    };
+    let r_pitch = |name: &str| method(name)["r_pitch"].as_f64();
+    let bp = r_pitch("bp").expect("bp r_pitch");
+    assert!(bp > 0.8, "bp pitch r on the held-out clip: {bp}");
+    for baseline in [
+        "random",
+        "random-smooth-0.2s",
+        "random-smooth-1s",
+        "wobbler",
+    ] {
+        let b = r_pitch(baseline).expect("baseline r_pitch");
+        assert!(bp > b + 0.3, "bp {bp} vs {baseline} {b}");
+    }
+    assert_eq!(r_pitch("still"), None, "a still head has no correlation");
+    assert_eq!(r_pitch("real"), Some(1.0));
+    let amp = method("bp")["amplitude_ratio"].as_f64().expect("amplitude");
+    assert!(
+        (0.5..2.0).contains(&amp),
+        "bp moves about as much as the truth: {amp}"
+    );
     for chart in ["reversed", "table", "gains", "distribution"] {
         assert!(d.join(format!("plots/{chart}.png")).exists(), "{chart}.png");
     }
@@ -324,6 +353,23 @@ fn the_bundled_model_predicts_with_no_flags() {
     assert_eq!(header.len(), 4);
     assert_eq!(rows.len(), 398);
     assert!(rows.iter().flatten().all(|v| v.is_finite()));
+    // The head moves, and more while the sentence is spoken (1.0–3.0 s) than in the pauses
+    // before and after it (a prediction out of time with the audio, or constant, fails).
+    let speed = |from: usize, to: usize| -> f64 {
+        (from..to)
+            .map(|i| {
+                (1..4)
+                    .map(|k| (rows[i + 1][k] - rows[i][k]).abs())
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            / (to - from) as f64
+    };
+    let (start, talk, end) = (speed(0, 30), speed(100, 300), speed(360, 397));
+    assert!(
+        talk > 1.8 * start.max(end),
+        "speed per frame: pauses {start:.3}/{end:.3}°, speech {talk:.3}°"
+    );
 }
 
 #[test]

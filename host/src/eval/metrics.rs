@@ -340,7 +340,16 @@ pub fn beat_consistency(onsets_s: &[f64], beats_s: &[f64], sigma_s: f64) -> Opti
     Some(onsets_s.iter().map(|&o| score(o)).sum::<f64>() / onsets_s.len() as f64)
 }
 
-fn onset_alignment(pred: &[Angles], speech: &[bool], seed: u64) -> Option<f64> {
+/// The circular shifts of the onset-alignment control for a clip of `n` frames (25, drawn with
+/// `seed`).
+pub fn control_shifts(n: usize, seed: u64) -> Vec<usize> {
+    shifts(n, 25, seed ^ 0x0a5e7)
+}
+
+/// Onset alignment of `pred` with the speech onsets of `speech`: the share of onsets followed
+/// by a motion onset, over the same share with the motion circularly shifted by each of
+/// `shifts` (chance).
+pub fn onset_alignment(pred: &[Angles], speech: &[bool], shifts: &[usize]) -> Option<f64> {
     let n = pred.len().min(speech.len());
     let speech_onsets: Vec<usize> = (20..n)
         .filter(|&i| speech[i] && speech[i - 20..i].iter().all(|s| !s))
@@ -353,9 +362,9 @@ fn onset_alignment(pred: &[Angles], speech: &[bool], seed: u64) -> Option<f64> {
         motion[o] = true;
     }
     let hit = onset_hits(&speech_onsets, &motion, 0);
-    let chance: Vec<f64> = shifts(n, 25, seed ^ 0x0a5e7)
-        .into_iter()
-        .map(|s| onset_hits(&speech_onsets, &motion, s))
+    let chance: Vec<f64> = shifts
+        .iter()
+        .map(|&s| onset_hits(&speech_onsets, &motion, s))
         .collect();
     let chance = chance.iter().sum::<f64>() / chance.len().max(1) as f64;
     (chance > 0.0).then(|| hit / chance)
@@ -453,7 +462,7 @@ pub fn score(pred: &[Angles], reference: &Reference<'_>, seed: u64) -> Scores {
         hellinger_accel,
         jerk_deg_s3: kinematics::mean(&k.jerk),
         stillness_ratio,
-        onset_alignment: onset_alignment(pred, speech, seed),
+        onset_alignment: onset_alignment(pred, speech, &control_shifts(n, seed)),
         amplitude_ratio: median(amp),
         velocity_ratio: match (speed_pred, speed_truth) {
             (Some(p), Some(t)) if t > 0.0 => Some(p / t),
