@@ -377,6 +377,53 @@ fn on_a_paced_device_goals_reach_the_servos_with_the_sound_and_lead_by_the_lead(
     );
 }
 
+/// Sync measured from outside nod (scripts/bench_speak_sync, one run per mode): a JACK client
+/// records what the paced device played with JACK's frame times, `nod sim --goal-log` stamps the
+/// goal packets, both on CLOCK_MONOTONIC; nod's own timestamps play no part. With
+/// `--output-latency-ms` set to the latency JACK reports for its device, the goals reach the
+/// servos with the sound; the naive wall-clock schedule is measured in the same run.
+#[test]
+fn measured_from_outside_the_goals_reach_the_servos_with_the_sound_that_was_played() {
+    let _one = serial();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let summary = dir.path().join("sync.json");
+    let out = Command::new(support::root().join("scripts/bench_speak_sync"))
+        .arg("1")
+        .env("NOD", env!("CARGO_BIN_EXE_nod"))
+        .env("MODES", "playback playback-uncorrected wall")
+        .env("SUMMARY", &summary)
+        .output()
+        .expect("scripts/bench_speak_sync runs");
+    let said = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "{said}");
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&summary).expect("summary")).expect("json");
+    let figure = |mode: &str, key: &str| {
+        v[mode][key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{mode} {key}: {said}"))
+    };
+    for mode in ["playback", "playback-uncorrected", "wall"] {
+        // The run's goals were identified by their content (the reference run's motion).
+        assert!(
+            figure(mode, "content_residual_ticks") < 1.0,
+            "{mode}: {said}"
+        );
+        assert!(figure(mode, "setpoints") > 150.0, "{mode}: {said}");
+    }
+    // The goal: |mean| ≤ 10 ms, p95 ≤ 20 ms.
+    assert!(figure("playback", "mean_ms").abs() <= 10.0, "{said}");
+    assert!(figure("playback", "abs_p95_ms") <= 20.0, "{said}");
+    // Without the device's own latency the sound is heard that much later than nod thinks:
+    // the measurement sees it (JACK's 512 frames = 10.7 ms).
+    let missed = figure("playback", "mean_ms") - figure("playback-uncorrected", "mean_ms");
+    assert!((8.0..14.0).contains(&missed), "{missed} ms: {said}");
+}
+
 /// The sound device freezes for 300 ms mid-sentence (jackd stopped with SIGSTOP, as a stalled
 /// sound server would): the head waits for the sound, holding its goals and keeping the servos'
 /// watchdog fed, and moves with it again when it resumes.

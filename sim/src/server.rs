@@ -41,6 +41,20 @@ pub struct Options {
     pub faults: Faults,
     /// Where to write telemetry CSV (commanded vs simulated angles), if anywhere.
     pub telemetry: Option<Box<dyn Write + Send>>,
+    /// Where to log each goal packet as it comes off the wire, if anywhere: CSV of the
+    /// system's monotonic clock (`CLOCK_MONOTONIC`, seconds; other processes, e.g. a JACK
+    /// client recording the speech, can stamp their records on the same clock) and each
+    /// joint's Goal Position after the packet, ticks.
+    pub goal_log: Option<Box<dyn Write + Send>>,
+}
+
+/// The header of the goal log ([`Options::goal_log`]).
+pub const GOAL_LOG_HEADER: &str = "monotonic_s,pitch_goal_ticks,yaw_goal_ticks,roll_goal_ticks";
+
+/// The system's monotonic clock, seconds (the clock `Instant` reads, as an absolute value).
+pub fn monotonic_s() -> f64 {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::Monotonic);
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
 impl Default for Options {
@@ -50,6 +64,7 @@ impl Default for Options {
             wire_timing: false,
             faults: Faults::none(),
             telemetry: None,
+            goal_log: None,
         }
     }
 }
@@ -138,6 +153,9 @@ impl Server {
         let path = std::fs::read_link(format!("/proc/self/fd/{}", slave.as_raw_fd()))?;
         if let Some(t) = options.telemetry.as_mut() {
             writeln!(t, "{TELEMETRY_HEADER}")?;
+        }
+        if let Some(g) = options.goal_log.as_mut() {
+            writeln!(g, "{GOAL_LOG_HEADER}")?;
         }
         let world = Arc::new(Mutex::new(world));
         let stop = Arc::new(AtomicBool::new(false));
@@ -278,6 +296,15 @@ fn serve(
                         a.push(Instant::now());
                     }
                     drop(a);
+                    if let Some(g) = options.goal_log.as_mut() {
+                        let t = monotonic_s();
+                        let ticks = w.joints().map(|j| {
+                            w.bus().servo(j.id).map_or(String::new(), |s| {
+                                s.get(crate::table::addr::GOAL_POSITION).to_string()
+                            })
+                        });
+                        writeln!(g, "{t:.6},{},{},{}", ticks[0], ticks[1], ticks[2])?;
+                    }
                     // Lockstep time moves right after the goal packet, before what follows.
                     if let Clock::Lockstep { period_s } = options.clock {
                         w.advance(period_s);

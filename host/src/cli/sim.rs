@@ -36,6 +36,10 @@ pub struct Args {
     /// Write commanded vs simulated joint angles here (CSV, every 10 ms of simulated time).
     #[arg(long, value_name = "CSV")]
     telemetry: Option<PathBuf>,
+    /// Log each goal packet's arrival here (CSV: CLOCK_MONOTONIC seconds and each joint's
+    /// Goal Position), for measuring sync from outside nod.
+    #[arg(long, value_name = "CSV")]
+    goal_log: Option<PathBuf>,
     /// Stop after this many seconds of wall time (default: until Ctrl-C).
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
@@ -68,12 +72,16 @@ pub fn run(args: &Args) -> Result<()> {
     for spec in &args.fault {
         faults.add_spec(spec)?;
     }
-    let telemetry: Option<Box<dyn Write + Send>> = match &args.telemetry {
-        Some(p) => Some(Box::new(std::io::BufWriter::new(
-            std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
-        ))),
-        None => None,
+    let create = |p: &Option<PathBuf>| -> Result<Option<Box<dyn Write + Send>>> {
+        Ok(match p {
+            Some(p) => Some(Box::new(std::io::BufWriter::new(
+                std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+            ))),
+            None => None,
+        })
     };
+    let telemetry = create(&args.telemetry)?;
+    let goal_log = create(&args.goal_log)?;
     let clock = match args.lockstep_ms {
         Some(ms) if ms > 0.0 && ms.is_finite() => Clock::Lockstep {
             period_s: ms / 1000.0,
@@ -88,6 +96,7 @@ pub fn run(args: &Args) -> Result<()> {
         wire_timing: args.wire_timing,
         faults,
         telemetry,
+        goal_log,
     };
     let server = Server::start(world_for(&robot)?, options)?;
     let joints = robot.shaper.joints;

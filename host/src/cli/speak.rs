@@ -80,6 +80,27 @@ pub struct Args {
         conflicts_with_all = ["no_audio", "lockstep"]
     )]
     lead_ms: f64,
+    /// Latency the output adds after what the device reports to nod, milliseconds: the sound
+    /// is heard that much later than ALSA's timestamps say (JACK's own playback latency
+    /// through ALSA's jack plugin — `jack_lsp -l` shows it —, a Bluetooth sink's; measure it
+    /// with scripts/sync_external.py). The head waits for it.
+    #[arg(
+        long,
+        value_name = "MS",
+        default_value_t = 0.0,
+        value_parser = latency_ms,
+        conflicts_with_all = ["no_audio", "lockstep"]
+    )]
+    output_latency_ms: f64,
+}
+
+/// An output latency: 0 to 1000 ms.
+fn latency_ms(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if (0.0..=1000.0).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("{v} ms is outside 0..=1000")),
+        Err(_) => Err(format!("`{s}` is not a number of milliseconds")),
+    }
 }
 
 fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
@@ -229,7 +250,9 @@ fn start_audio(args: &Args, input: &Path, plan: &mut Plan<'_>) -> Result<Option<
     while reader.read_mono(1 << 16, &mut mono)? > 0 {}
     let p = Playback::start(&mono, rate, args.audio_device.as_deref())?;
     eprintln!("nod speak: playing {} on `{}`", input.display(), p.device());
-    plan.lead_s = args.lead_ms / 1000.0;
+    // Sound heard later than the device says: moving the same lead ahead of it means
+    // sampling the trajectory that much less far ahead of the device's clock.
+    plan.lead_s = (args.lead_ms - args.output_latency_ms) / 1000.0;
     Ok(Some(p))
 }
 

@@ -57,6 +57,7 @@ pub(super) fn run_sim(
         wire_timing: false,
         faults,
         telemetry: Some(Box::new(sink.clone())),
+        goal_log: None,
     };
     let sim = Server::start(world_for(robot)?, options)?;
     let path = sim.path().display().to_string();
