@@ -390,7 +390,10 @@ fn measured_from_outside_the_goals_reach_the_servos_with_the_sound_that_was_play
     let out = Command::new(support::root().join("scripts/bench_speak_sync"))
         .arg("1")
         .env("NOD", env!("CARGO_BIN_EXE_nod"))
-        .env("MODES", "playback playback-uncorrected wall")
+        .env(
+            "MODES",
+            "playback playback-uncorrected wall playback-freeze wall-freeze",
+        )
         .env("SUMMARY", &summary)
         .output()
         .expect("scripts/bench_speak_sync runs");
@@ -407,7 +410,13 @@ fn measured_from_outside_the_goals_reach_the_servos_with_the_sound_that_was_play
             .as_f64()
             .unwrap_or_else(|| panic!("{mode} {key}: {said}"))
     };
-    for mode in ["playback", "playback-uncorrected", "wall"] {
+    for mode in [
+        "playback",
+        "playback-uncorrected",
+        "wall",
+        "playback-freeze",
+        "wall-freeze",
+    ] {
         // The run's goals were identified by their content (the reference run's motion).
         assert!(
             figure(mode, "content_residual_ticks") < 1.0,
@@ -422,6 +431,10 @@ fn measured_from_outside_the_goals_reach_the_servos_with_the_sound_that_was_play
     // the measurement sees it (JACK's 512 frames = 10.7 ms).
     let missed = figure("playback", "mean_ms") - figure("playback-uncorrected", "mean_ms");
     assert!((8.0..14.0).contains(&missed), "{missed} ms: {said}");
+    // The sound server frozen for 300 ms mid-sentence: the head waits for the sound (its
+    // queued stretch included), while the naive schedule runs on ~300 ms ahead of it.
+    assert!(figure("playback-freeze", "abs_p95_ms") <= 20.0, "{said}");
+    assert!(figure("wall-freeze", "median_ms") < -200.0, "{said}");
 }
 
 /// The sound device freezes for 300 ms mid-sentence (jackd stopped with SIGSTOP, as a stalled

@@ -162,7 +162,15 @@ impl Playback {
         };
         let channels = usize::from(supported.channels());
         let format = supported.sample_format();
-        let config = supported.config();
+        let mut config = supported.config();
+        if let cpal::SupportedBufferSize::Range { min, max } = *supported.buffer_size() {
+            // Short callbacks: the device's stamps then say when each stretch is heard to
+            // within a callback, and a device that stops calling back is noticed as soon (an
+            // ALSA default can hand a third of a second per callback, all of it scheduled
+            // blind if the sound server freezes meanwhile).
+            let want = play_rate * CALLBACK_MS / 1000;
+            config.buffer_size = cpal::BufferSize::Fixed(want.clamp(min, max.max(min)));
+        }
         let frames = samples.len() as u64;
         let links = Links {
             channels,
@@ -227,11 +235,26 @@ impl Playback {
     }
 
     /// When the clip's second `t_s` will be heard, as far as the device knows: see [`Due`].
+    ///
+    /// A device that stopped calling back (a frozen sound server) has stopped playing what it
+    /// was handed: its stamps no longer say when the queued sound will be heard (measured from
+    /// outside, it is heard as much later as the freeze lasts). Once the callbacks are
+    /// [`stalled`] the queued sound counts as not handed, so the head waits for the device.
     pub fn due(&self, t_s: f64) -> Due {
+        self.due_at(t_s, Instant::now())
+    }
+
+    fn due_at(&self, t_s: f64, now: Instant) -> Due {
         let Some(h) = self.stamp.read() else {
             return Due::NotStarted;
         };
         let rate = f64::from(self.rate);
+        let now_ns = now.saturating_duration_since(self.base).as_nanos() as u64;
+        if stalled(&h, now_ns, self.rate) && t_s * rate > h.frame as f64 {
+            return Due::NotHanded {
+                runs_out: self.base + Duration::from_nanos(h.at_ns),
+            };
+        }
         if t_s * rate <= h.end as f64 {
             Due::At(self.instant_from(&h, t_s))
         } else {
@@ -274,6 +297,17 @@ impl Playback {
     pub fn duration_s(&self) -> f64 {
         self.frames as f64 / f64::from(self.rate)
     }
+}
+
+/// The audio handed to the device per callback, when it lets nod choose, milliseconds.
+const CALLBACK_MS: u32 = 32;
+
+/// Whether the device has missed its callbacks: none for three times the length of sound the
+/// last one handed over, plus 10 ms of scheduling slack (a healthy device calls back about
+/// once per such length).
+fn stalled(h: &Heard, now_ns: u64, rate: u32) -> bool {
+    let handed_ns = (h.end - h.frame) * 1_000_000_000 / u64::from(rate.max(1));
+    now_ns > h.at_ns + 3 * handed_ns + 10_000_000
 }
 
 /// Builds the output stream whose callback is `feed`'s.
@@ -338,6 +372,7 @@ impl<T: Copy> Feed<T> {
             frame,
             end,
             heard_ns,
+            at_ns: now_ns,
         });
         let at = Callback {
             frame,
@@ -359,6 +394,28 @@ impl<T: Copy> Feed<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_device_is_stalled_once_three_callbacks_are_overdue() {
+        // 512 frames at 16 kHz = 32 ms per callback; the last one ran at 1 s.
+        let h = Heard {
+            frame: 16_000,
+            end: 16_512,
+            heard_ns: 1_100_000_000,
+            at_ns: 1_000_000_000,
+        };
+        assert!(!stalled(&h, 1_000_000_000, 16_000));
+        assert!(!stalled(
+            &h,
+            1_000_000_000 + 3 * 32_000_000 + 9_000_000,
+            16_000
+        ));
+        assert!(stalled(
+            &h,
+            1_000_000_000 + 3 * 32_000_000 + 11_000_000,
+            16_000
+        ));
+    }
 
     #[test]
     fn the_playback_callback_neither_allocates_nor_blocks_and_publishes_its_clock() {
@@ -394,6 +451,7 @@ mod tests {
             frame,
             end,
             heard_ns,
+            ..
         } = stamp.read().expect("published");
         assert_eq!(frame, 256, "the second callback started at frame 256");
         assert_eq!(end, 512, "and handed 256 frames to the device");

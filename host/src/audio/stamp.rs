@@ -8,13 +8,14 @@
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
-/// One callback's stamp: it handed frames `frame..end` of the clip to the device, and `frame`
-/// is heard `heard_ns` after a base instant.
+/// One callback's stamp: it ran `at_ns` after a base instant, handed frames `frame..end` of
+/// the clip to the device, and `frame` is heard `heard_ns` after the base.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Heard {
     pub(super) frame: u64,
     pub(super) end: u64,
     pub(super) heard_ns: u64,
+    pub(super) at_ns: u64,
 }
 
 /// The latest [`Heard`], published by the callback through a seqlock of atomics.
@@ -24,6 +25,7 @@ pub(super) struct Stamp {
     frame: AtomicU64,
     end: AtomicU64,
     heard_ns: AtomicU64,
+    at_ns: AtomicU64,
 }
 
 impl Stamp {
@@ -33,6 +35,7 @@ impl Stamp {
             frame: AtomicU64::new(0),
             end: AtomicU64::new(0),
             heard_ns: AtomicU64::new(0),
+            at_ns: AtomicU64::new(0),
         }
     }
 
@@ -42,6 +45,7 @@ impl Stamp {
         self.frame.store(h.frame, Ordering::Release);
         self.end.store(h.end, Ordering::Release);
         self.heard_ns.store(h.heard_ns, Ordering::Release);
+        self.at_ns.store(h.at_ns, Ordering::Release);
         self.seq.fetch_add(1, Ordering::AcqRel);
     }
 
@@ -56,6 +60,7 @@ impl Stamp {
                 frame: self.frame.load(Ordering::Acquire),
                 end: self.end.load(Ordering::Acquire),
                 heard_ns: self.heard_ns.load(Ordering::Acquire),
+                at_ns: self.at_ns.load(Ordering::Acquire),
             };
             if s0.is_multiple_of(2) && self.seq.load(Ordering::Acquire) == s0 {
                 return Some(h);
