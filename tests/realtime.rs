@@ -86,12 +86,6 @@ fn the_control_loop_does_not_allocate_in_steady_state() {
     };
     let (short, a) = measured_run(3.0, &mut stalling(), lockstep);
     let (long, b) = measured_run(6.0, &mut stalling(), lockstep);
-    assert!(
-        long.setpoints >= short.setpoints + 300,
-        "{} vs {} setpoints",
-        long.setpoints,
-        short.setpoints
-    );
     assert_eq!(
         (short.held_periods, long.held_periods),
         (20, 20),
@@ -105,23 +99,28 @@ fn the_control_loop_does_not_allocate_in_steady_state() {
         long.peak_current_raw
     );
     assert!(a > 0, "the count sees the run's start and end: {a}");
-    assert_eq!(b, a, "allocations in 300 more cycles of the control loop");
+    assert_same_allocations((&short, a), (&long, b), 300);
+}
+
+/// The longer run made at least `extra` more setpoints, and no more allocations.
+fn assert_same_allocations(short: (&Summary, u64), long: (&Summary, u64), extra: u64) {
+    assert!(
+        long.0.setpoints >= short.0.setpoints + extra,
+        "{} vs {} setpoints",
+        long.0.setpoints,
+        short.0.setpoints
+    );
+    assert_eq!(
+        long.1, short.1,
+        "allocations in {extra} more cycles of the control loop"
+    );
 }
 
 #[test]
 fn the_control_loop_does_not_allocate_on_the_wall_clock() {
     let (short, a) = measured_run(1.0, &mut WallClock::start(), SimClock::RealTime);
     let (long, b) = measured_run(3.0, &mut WallClock::start(), SimClock::RealTime);
-    assert!(
-        long.setpoints >= short.setpoints + 150,
-        "{} vs {} setpoints",
-        long.setpoints,
-        short.setpoints
-    );
-    assert_eq!(
-        b, a,
-        "allocations in 150 more wall-clock cycles of the control loop"
-    );
+    assert_same_allocations((&short, a), (&long, b), 150);
 }
 
 /// The counter itself sees an allocation on this thread.
