@@ -272,3 +272,50 @@ fn a_late_reply_is_not_taken_for_the_answer_to_the_retry() {
     drop(servos);
     servo.join().expect("servo thread");
 }
+
+#[test]
+fn a_refusal_in_a_sync_read_names_the_servo_that_refused() {
+    let (mut master, path) = pty();
+    let robot = Robot::load(None).expect("default robot");
+    let joints = robot.shaper.joints;
+    let mut servos = Servos::open(&path, robot.bus.baud_rate, joints).expect("open");
+    let (pitch, yaw, roll) = (joints[0].id, joints[1].id, joints[2].id);
+    // The Sync Read lists pitch, yaw, roll; roll refuses first (access error), before the
+    // others answer: the refusal is roll's, not that of the first servo still owed a reply.
+    let servo = std::thread::spawn(move || {
+        master
+            .set_read_timeout(Duration::from_millis(800))
+            .expect("timeout");
+        let mut parser = Parser::new();
+        let mut buf = [0u8; 64];
+        'wait: while let Ok(n) = master.read(&mut buf) {
+            for &b in &buf[..n] {
+                let Ok(Some(frame)) = parser.feed(b) else {
+                    continue;
+                };
+                if frame.instruction != ins::SYNC_READ {
+                    continue;
+                }
+                let len = usize::from(parser.params(&frame)[2]);
+                let mut out = Vec::new();
+                for (id, error) in [(roll, 0x07), (pitch, 0), (yaw, 0)] {
+                    let data = if error == 0 { vec![0u8; len] } else { vec![] };
+                    let mut o = [0u8; 64];
+                    let mut scratch = [0u8; 16];
+                    let n = encode_status(&mut o, id, error, &data, &mut scratch).expect("encode");
+                    out.extend_from_slice(&o[..n]);
+                }
+                std::io::Write::write_all(&mut master, &out).expect("replies");
+                break 'wait;
+            }
+        }
+        master // kept open until joined: a closed master end fails the reads
+    });
+    let e = servos.present().expect_err("roll refused");
+    assert!(
+        matches!(&e, BusError::Protocol { id, axis: "roll", .. } if *id == roll),
+        "{e}"
+    );
+    assert!(e.to_string().contains("access error"), "{e}");
+    servo.join().expect("servo thread");
+}
