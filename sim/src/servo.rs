@@ -405,10 +405,10 @@ impl Servo {
                 Err(error::DATA_LIMIT)
             };
         }
-        if let Some(&(_, limit)) = table::GOAL_LIMITS.iter().find(|g| g.0 == at) {
-            if v.abs() > self.get(limit) {
-                return Err(error::DATA_LIMIT);
-            }
+        if let Some(&(_, limit)) = table::GOAL_LIMITS.iter().find(|g| g.0 == at)
+            && v.abs() > self.get(limit)
+        {
+            return Err(error::DATA_LIMIT);
         }
         if v < lo || v > hi {
             return Err(error::DATA_RANGE);

@@ -212,7 +212,7 @@ pub mod indirect {
             (a..a + 2 * PER_BANK)
                 .contains(&addr)
                 .then(|| n0 + (addr - a) / 2)
-                .filter(|_| (addr - a) % 2 == 0)
+                .filter(|_| (addr - a).is_multiple_of(2))
         })
     }
 

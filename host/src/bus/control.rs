@@ -449,9 +449,13 @@ fn check_health(
     let ids = servos.joints().map(|j| j.id);
     let (p, alerts) = servos.present()?;
     *last_present = to_degrees(servos, p).map(|d| f64::from(d.0));
-    for i in 0..3 {
-        let past = past_limit(last_present[i], plan.limits_deg[i]);
-        summary.past_limit_deg[i] = summary.past_limit_deg[i].max(past);
+    for ((peak, &angle), &limits) in summary
+        .past_limit_deg
+        .iter_mut()
+        .zip(last_present.iter())
+        .zip(&plan.limits_deg)
+    {
+        *peak = peak.max(past_limit(angle, limits));
     }
     // The slow-rate reads take turns, so no cycle carries more than one of them. An armed
     // watchdog takes every other temperature turn: a servo it stopped refuses goals without a
