@@ -133,7 +133,7 @@ fn every_clip_score_matches_numpy_scipy_and_sklearn() {
             &truth,
             &valid,
             speech.clone(),
-            vec![0.5, 1.5],
+            numbers(&c["onsets_s"]),
             [std[0] as f32, std[1] as f32, std[2] as f32],
         );
         let s = score(&pred, &reference, 1);
@@ -163,6 +163,13 @@ fn every_clip_score_matches_numpy_scipy_and_sklearn() {
         close(s.amplitude_ratio, "amplitude_ratio", 1e-6);
         close(s.velocity_ratio, "velocity_ratio", 1e-6);
         close(s.speed_deg_s, "speed_deg_s", 1e-6);
+        close(s.beat_consistency, "beat_consistency", 1e-9);
+        close(s.beat_control, "beat_control", 1e-9);
+        close(
+            nod::eval::mean_abs_difference(&pred, &truth, &valid),
+            "diversity_deg",
+            1e-6,
+        );
         let shifts: Vec<usize> = numbers(&c["shifts"]).iter().map(|&x| x as usize).collect();
         close(
             onset_alignment(&pred, &speech, &shifts),

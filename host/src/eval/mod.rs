@@ -470,7 +470,9 @@ pub fn evaluate(
 const DIVERSITY_SEED: u64 = 0xd1e5_17e5;
 
 /// Mean over valid frames and axes of |a − b|, degrees.
-fn mean_abs_difference(a: &[Angles], b: &[Angles], valid: &[bool]) -> Option<f64> {
+/// The spread between two samples of a method for the same audio: the mean over valid frames
+/// of the mean |difference| per axis, degrees (the `diversity_deg` column).
+pub fn mean_abs_difference(a: &[Angles], b: &[Angles], valid: &[bool]) -> Option<f64> {
     let d: Vec<f64> = a
         .iter()
         .zip(b)
