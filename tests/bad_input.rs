@@ -371,6 +371,14 @@ fn flags_that_would_do_nothing_are_refused() {
             "cannot be used with '--audio-device <NAME>'",
         ),
         (
+            vec!["speak", "--no-audio", "--output-latency-ms", "10"],
+            "cannot be used with '--output-latency-ms <MS>'",
+        ),
+        (
+            vec!["speak", "--output-latency-ms", "2000"],
+            "2000 ms is outside 0..=1000",
+        ),
+        (
             vec!["speak", "--lockstep", "--sync-log", "s.csv"],
             "cannot be used with '--sync-log <CSV>'",
         ),
