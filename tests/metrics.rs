@@ -37,6 +37,15 @@ fn angles(v: &Value) -> Vec<Angles> {
         .collect()
 }
 
+/// `ours` within `tol` (relative, absolute below 1) of the fixture's `want`.
+fn assert_close(ours: f64, want: &Value, tol: f64, case: usize, key: &str) {
+    let want = want.as_f64().expect(key);
+    assert!(
+        (ours - want).abs() <= tol * want.abs().max(1.0),
+        "case {case} {key}: {ours} vs {want}"
+    );
+}
+
 #[test]
 fn onsets_match_librosa() {
     let v = fixture();
@@ -69,13 +78,7 @@ fn kinematics_hellinger_and_beats_match_numpy_and_scipy() {
         let valid = vec![true; a.len()];
         let (ka, kb) = (kinematics(&a, &valid), kinematics(&b, &valid));
         let (hs, ha) = hellinger_speed_accel(&ka, &kb);
-        let close = |ours: f64, key: &str, tol: f64| {
-            let want = case[key].as_f64().expect(key);
-            assert!(
-                (ours - want).abs() <= tol * want.abs().max(1.0),
-                "case {i} {key}: {ours} vs {want}"
-            );
-        };
+        let close = |ours: f64, key: &str, tol: f64| assert_close(ours, &case[key], tol, i, key);
         close(hs.expect("speed"), "hellinger_speed", 1e-9);
         close(ha.expect("accel"), "hellinger_accel", 1e-9);
         close(mean(&ka.jerk).expect("jerk"), "mean_jerk_a", 1e-5);
@@ -138,12 +141,8 @@ fn every_clip_score_matches_numpy_scipy_and_sklearn() {
         );
         let s = score(&pred, &reference, 1);
         let close = |ours: Option<f64>, key: &str, tol: f64| {
-            let want = c[key].as_f64().expect(key);
             let ours = ours.unwrap_or_else(|| panic!("case {i}: no {key}"));
-            assert!(
-                (ours - want).abs() <= tol * want.abs().max(1.0),
-                "case {i} {key}: {ours} vs {want}"
-            );
+            assert_close(ours, &c[key], tol, i, key);
         };
         close(s.mse, "mse", 1e-6);
         close(s.rmse_deg, "rmse_deg", 1e-6);
@@ -152,12 +151,7 @@ fn every_clip_score_matches_numpy_scipy_and_sklearn() {
         close(s.cca_control, "cca_control", 1e-5);
         close(s.sync_gain, "sync_gain", 2e-5);
         for k in 0..3 {
-            let want = c["r"][k].as_f64().expect("r");
-            let ours = s.r[k].expect("r");
-            assert!(
-                (ours - want).abs() < 1e-6,
-                "case {i} r[{k}]: {ours} vs {want}"
-            );
+            assert_close(s.r[k].expect("r"), &c["r"][k], 1e-6, i, "r");
         }
         close(s.stillness_ratio, "stillness_ratio", 1e-6);
         close(s.amplitude_ratio, "amplitude_ratio", 1e-6);
