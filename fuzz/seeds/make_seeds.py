@@ -68,3 +68,42 @@ wav("float_mono_44k.wav", 44100, 1, 32, 3, sine)
 (D / "status_packets" / "replies.bin").write_bytes(bytes([0x0E])
     + packet(1, 0x55, [0, 0x06, 0x04, 0x26]) + packet(2, 0x55, [0x80, 0, 8, 0, 0])
     + packet(3, 0x55, [0x04]))
+
+
+def crc32c(data):
+    c = 0xFFFFFFFF
+    for b in data:
+        c ^= b
+        for _ in range(8):
+            c = (c >> 1) ^ (0x82F63B78 if c & 1 else 0)
+    return c ^ 0xFFFFFFFF
+
+
+def cobs(data):
+    out, block = bytearray(), bytearray()
+    for b in data:
+        if b == 0:
+            out += bytes([len(block) + 1]) + block
+            block = bytearray()
+        else:
+            block.append(b)
+            if len(block) == 254:
+                out += bytes([255]) + block
+                block = bytearray()
+    return bytes(out + bytes([len(block) + 1]) + block)
+
+
+def link_frame(tag, seq, message):
+    """A host-bridge link frame (nod_core::link): tag, sequence, postcard message, CRC-32C."""
+    raw = bytes([tag]) + struct.pack("<H", seq) + message
+    return cobs(raw + struct.pack("<I", crc32c(raw))) + b"\0"
+
+
+assert crc32c(b"123456789") == 0xE3069283  # CRC-32C's check value
+# Host to bridge (tag 0xB1): Hello {version 1}, Start, a Setpoint {t_ms 10, deg}, a duplicate;
+# bridge to host (0x4B): Hello.
+(D / "link_frames").mkdir(exist_ok=True)
+(D / "link_frames" / "session.bin").write_bytes(
+    link_frame(0xB1, 0, bytes([0, 1])) + link_frame(0xB1, 1, bytes([2]))
+    + link_frame(0xB1, 2, bytes([1, 10]) + struct.pack("<3f", 1.5, -20.0, 0.0))
+    + link_frame(0xB1, 2, bytes([3])) + link_frame(0x4B, 0, bytes([0, 1])))

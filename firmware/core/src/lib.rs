@@ -10,6 +10,7 @@
 extern crate std;
 
 pub mod joint;
+pub mod link;
 pub mod protocol;
 pub mod servo;
 pub mod shaper;
