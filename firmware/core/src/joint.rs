@@ -4,7 +4,7 @@ use crate::servo::Model;
 use crate::units::{DegPerSec, DegPerSec2, Degrees, Ticks};
 
 /// Which way the servo turns for a positive head angle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Direction {
     /// Positive angle = increasing ticks.
     Normal,
@@ -13,7 +13,7 @@ pub enum Direction {
 }
 
 /// A joint: servo, calibration and limits.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Joint {
     /// Dynamixel ID on the bus.
     pub id: u8,

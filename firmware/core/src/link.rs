@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 /// The link's protocol version, exchanged in [`ToBridge::Hello`] / [`ToHost::Hello`].
 pub const VERSION: u16 = 1;
 
-/// The largest message, bytes of `postcard` encoding.
-pub const MAX_MESSAGE: usize = 96;
+/// The largest message, bytes of `postcard` encoding ([`ToBridge::Config`] is the largest).
+pub const MAX_MESSAGE: usize = 192;
 
 /// Tag + sequence number + message + CRC.
 const MAX_RAW: usize = 3 + MAX_MESSAGE + 4;
@@ -55,6 +55,24 @@ pub enum ToBridge {
     Stop,
     /// Torque off.
     TorqueOff,
+    /// The robot's settings (from `robot.toml`): the bridge shapes with them and refuses to
+    /// start without them. (Variants are only ever added at the end: their index is on the
+    /// wire.)
+    Config(Config),
+}
+
+/// What the bridge needs of `robot.toml`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Config {
+    /// Joints (IDs, models, mounting, limits), control rate and motion settings: the bridge runs
+    /// the same shaper on them.
+    pub shaper: crate::shaper::Config,
+    /// The host may be silent this long before the bridge eases the head to neutral, ms.
+    pub host_watchdog_ms: u32,
+    /// Telemetry frames per second.
+    pub telemetry_hz: u16,
+    /// After easing out on a host or servo fault: hold (false) or torque off (true).
+    pub torque_off_on_fault: bool,
 }
 
 impl Message for ToBridge {
@@ -283,6 +301,41 @@ mod tests {
         bytes.iter().filter_map(|&b| rx.push(b)).collect()
     }
 
+    fn config() -> Config {
+        use crate::joint::{Direction, Joint};
+        use crate::units::{DegPerSec, DegPerSec2, Degrees, Ticks};
+        let j = |id| Joint {
+            id,
+            model: crate::servo::Model::Xl430W250,
+            direction: Direction::Reversed,
+            zero_offset: Ticks(-4095),
+            min: Degrees(-25.5),
+            max: Degrees(25.5),
+            max_velocity: DegPerSec(120.0),
+            max_acceleration: DegPerSec2(800.0),
+        };
+        Config {
+            shaper: crate::shaper::Config {
+                joints: [j(250), j(251), j(252)],
+                control_rate_hz: 100.0,
+                gain: [1.0, 0.5, 5.0],
+                smoothing_s: 0.01,
+                deadband: Degrees(0.1),
+                neutral: [Degrees(-1.0), Degrees(0.0), Degrees(1.0)],
+                ease_s: 1.5,
+                idle: crate::shaper::Idle {
+                    enabled: true,
+                    amplitude: Degrees(1.0),
+                    period_s: 4.0,
+                    after_silence_s: 2.0,
+                },
+            },
+            host_watchdog_ms: 200,
+            telemetry_hz: 50,
+            torque_off_on_fault: true,
+        }
+    }
+
     fn telemetry() -> ToHost {
         ToHost::Telemetry(Telemetry {
             t_ms: u32::MAX,
@@ -309,6 +362,7 @@ mod tests {
                 t_ms: 123_456,
                 deg: [1.5, -60.0, 0.0],
             },
+            ToBridge::Config(config()),
             ToBridge::Start,
             ToBridge::Stop,
             ToBridge::TorqueOff,

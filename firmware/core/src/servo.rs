@@ -3,7 +3,7 @@
 use crate::units::DegPerSec;
 
 /// A servo model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Model {
     /// XM430-W350 (model number 1020): 46 rpm no-load at 12 V, 4.1 N·m stall.
     Xm430W350,

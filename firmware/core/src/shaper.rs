@@ -28,7 +28,7 @@ use crate::units::{Degrees, Ticks};
 use micromath::F32Ext;
 
 /// Idle motion settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Idle {
     /// On or off.
     pub enabled: bool,
@@ -41,7 +41,7 @@ pub struct Idle {
 }
 
 /// Shaper settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Config {
     /// Pitch, yaw, roll joints.
     pub joints: [Joint; 3],

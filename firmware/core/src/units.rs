@@ -7,7 +7,9 @@ use core::ops::{Add, Mul, Neg, Sub};
 macro_rules! unit {
     ($(#[$doc:meta])* $name:ident, $inner:ty) => {
         $(#[$doc])*
-        #[derive(Debug, Clone, Copy, PartialEq, PartialOrd, Default)]
+        #[derive(
+            Debug, Clone, Copy, PartialEq, PartialOrd, Default, serde::Serialize, serde::Deserialize,
+        )]
         pub struct $name(pub $inner);
 
         impl Add for $name {
