@@ -23,8 +23,9 @@ lint:
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets --release --features nod/sim -- -D warnings
 	$(CARGO) clippy -p nod --release -- -D warnings
-	# The shared core must build for the microcontroller: proof that it is no_std.
-	$(CARGO) build -p nod-core --release --target thumbv7em-none-eabihf
+	# The shared core and the bridge's logic must build for the microcontroller: proof that
+	# they are no_std.
+	$(CARGO) build -p nod-core -p nod-bridge --release --target thumbv7em-none-eabihf
 
 ## The binary a robot gets from `cargo install --path host`: no simulator, no path into the
 ## checkout, runs from anywhere.

@@ -110,8 +110,31 @@ pub struct Telemetry {
     pub hardware_error: [u8; 3],
     /// Whether the bridge's host watchdog has fired (the host went silent).
     pub watchdog_fired: bool,
+    /// Why the head eased out, since it last started (None while it follows the host).
+    pub eased_out: Option<Reason>,
     /// Frames from the host the bridge dropped, by why.
     pub dropped: Dropped,
+}
+
+/// Why the bridge eased the head to neutral.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Reason {
+    /// The host sent Stop.
+    Asked,
+    /// The host was silent for longer than its watchdog allows.
+    HostSilent,
+    /// A servo refused a packet (its status error code).
+    ServoRefused {
+        /// Which joint (0 pitch, 1 yaw, 2 roll).
+        joint: u8,
+        /// The status error code.
+        code: u8,
+    },
+    /// A servo's reply carried the alert bit (a hardware error).
+    ServoAlert {
+        /// Which joint.
+        joint: u8,
+    },
 }
 
 /// Frames dropped by a [`Receiver`], by why.
@@ -344,6 +367,7 @@ mod tests {
             current_raw: [i16::MIN, 0, i16::MAX],
             hardware_error: [0, 0x20, 0xFF],
             watchdog_fired: true,
+            eased_out: Some(Reason::ServoRefused { joint: 2, code: 7 }),
             dropped: Dropped {
                 damaged: u32::MAX,
                 too_long: 1,

@@ -1,0 +1,300 @@
+//! The bridge against a scripted host and three scripted servos, on an injected clock.
+
+use super::*;
+use nod_core::joint::{Direction, Joint};
+use nod_core::link::{Reason, encode};
+use nod_core::protocol::{Parser, encode_status, instruction as ins};
+use nod_core::servo::Model;
+use nod_core::shaper::Idle;
+use nod_core::units::{DegPerSec, DegPerSec2};
+use std::vec::Vec;
+
+fn config() -> Config {
+    let j = |id, lim: f32| Joint {
+        id,
+        model: Model::Xm430W350,
+        direction: Direction::Normal,
+        zero_offset: Ticks(2048),
+        min: Degrees(-lim),
+        max: Degrees(lim),
+        max_velocity: DegPerSec(120.0),
+        max_acceleration: DegPerSec2(800.0),
+    };
+    Config {
+        shaper: nod_core::shaper::Config {
+            joints: [j(2, 25.0), j(1, 60.0), j(3, 20.0)],
+            control_rate_hz: 100.0,
+            gain: [1.0; 3],
+            smoothing_s: 0.0,
+            deadband: Degrees(0.0),
+            neutral: [Degrees(0.0); 3],
+            ease_s: 1.5,
+            idle: Idle {
+                enabled: false,
+                amplitude: Degrees(0.0),
+                period_s: 4.0,
+                after_silence_s: 2.0,
+            },
+        },
+        host_watchdog_ms: 100,
+        telemetry_hz: 50,
+        torque_off_on_fault: true,
+    }
+}
+
+/// The host's side: numbered frames.
+struct Host {
+    seq: u16,
+}
+
+impl Host {
+    fn send(&mut self, b: &mut Bridge, msg: ToBridge, now_ms: u32) {
+        self.seq += 1;
+        let mut out = [0u8; MAX_FRAME];
+        let n = encode(self.seq, &msg, &mut out).expect("encode");
+        for &x in &out[..n] {
+            b.host_byte(x, now_ms);
+        }
+    }
+}
+
+/// What one cycle put on the servo bus, decoded: (instruction, params) per packet.
+fn cycle(b: &mut Bridge, now_ms: u32) -> Vec<(u8, Vec<u8>)> {
+    let mut bytes = Vec::new();
+    b.cycle(now_ms, |p| bytes.extend_from_slice(p));
+    let mut parser = Parser::new();
+    let mut out = Vec::new();
+    for &x in &bytes {
+        if let Ok(Some(f)) = parser.feed(x) {
+            out.push((f.instruction, parser.params(&f).to_vec()));
+        }
+    }
+    out
+}
+
+/// The goal ticks of a cycle's Sync Write of Goal Position (116), if it sent one.
+fn goals(packets: &[(u8, Vec<u8>)]) -> Option<[i32; 3]> {
+    packets
+        .iter()
+        .find(|(i, p)| *i == ins::SYNC_WRITE && p[..2] == [116, 0])
+        .map(|(_, p)| {
+            core::array::from_fn(|k| {
+                let r = &p[4 + 5 * k + 1..4 + 5 * k + 5];
+                i32::from_le_bytes([r[0], r[1], r[2], r[3]])
+            })
+        })
+}
+
+/// Torque Enable written by a cycle's Sync Write (64), if any.
+fn torque(packets: &[(u8, Vec<u8>)]) -> Option<u8> {
+    packets
+        .iter()
+        .find(|(i, p)| *i == ins::SYNC_WRITE && p[..2] == [64, 0])
+        .map(|(_, p)| p[5])
+}
+
+/// The three servos answer a Sync Read with these positions (and `error` from roll).
+fn answer(b: &mut Bridge, ticks: [i32; 3], roll_error: u8, now_ms: u32) {
+    for (id, (t, e)) in [2u8, 1, 3].iter().zip(ticks.iter().zip([0, 0, roll_error])) {
+        let mut out = [0u8; 32];
+        let mut scratch = [0u8; 8];
+        let data = t.to_le_bytes();
+        let d: &[u8] = if e & 0x7F == 0 { &data } else { &[] };
+        let n = encode_status(&mut out, *id, e, d, &mut scratch).expect("status");
+        for &x in &out[..n] {
+            b.servo_byte(x, now_ms);
+        }
+    }
+}
+
+/// A configured, started bridge at rest at 2048 ticks (0°) on every joint, at 1000 ms.
+fn running() -> (Bridge, Host) {
+    let mut b = Bridge::new();
+    let mut h = Host { seq: 0 };
+    h.send(&mut b, ToBridge::Config(config()), 0);
+    assert_eq!(b.state(), State::Ready);
+    cycle(&mut b, 990);
+    answer(&mut b, [2048; 3], 0, 995);
+    h.send(&mut b, ToBridge::Start, 1000);
+    assert_eq!(b.state(), State::Running);
+    (b, h)
+}
+
+#[test]
+fn nothing_moves_before_a_valid_configuration_and_start() {
+    let mut b = Bridge::new();
+    let mut h = Host { seq: 0 };
+    h.send(&mut b, ToBridge::Start, 0);
+    assert!(
+        cycle(&mut b, 10).is_empty(),
+        "unconfigured: no packet at all"
+    );
+    let mut bad = config();
+    bad.shaper.joints[0].max = Degrees(-40.0);
+    h.send(&mut b, ToBridge::Config(bad), 20);
+    assert_eq!(
+        b.state(),
+        State::Unconfigured,
+        "an invalid config is refused"
+    );
+    h.send(&mut b, ToBridge::Config(config()), 30);
+    h.send(&mut b, ToBridge::Start, 40);
+    assert_eq!(
+        b.state(),
+        State::Ready,
+        "no start before the present positions are known"
+    );
+    let p = cycle(&mut b, 50);
+    assert!(goals(&p).is_none() && torque(&p).is_none());
+    assert!(p.iter().any(|(i, _)| *i == ins::SYNC_READ));
+}
+
+#[test]
+fn it_starts_where_the_head_is_then_torque_on_and_follows_within_the_limits() {
+    let (mut b, mut h) = running();
+    let first = cycle(&mut b, 1010);
+    assert_eq!(goals(&first), Some([2048; 3]), "goals := present first");
+    assert_eq!(torque(&first), Some(1), "then torque on");
+    // The host asks for far beyond every limit: the bridge's shaper holds them.
+    let mut max_pitch = 0;
+    for k in 0..300u32 {
+        let now = 1020 + 10 * k;
+        h.send(
+            &mut b,
+            ToBridge::Setpoint {
+                t_ms: now,
+                deg: [90.0, -170.0, f32::NAN],
+            },
+            now,
+        );
+        let g = goals(&cycle(&mut b, now)).expect("goals every cycle");
+        max_pitch = max_pitch.max(g[0]);
+        // ±25° pitch = ±284 ticks, ±60° yaw = ±683, ±20° roll = ±228 around 2048.
+        assert!((2048 - 285..=2048 + 285).contains(&g[0]), "{g:?}");
+        assert!((2048 - 683..=2048 + 683).contains(&g[1]), "{g:?}");
+        assert!((2048 - 228..=2048 + 228).contains(&g[2]), "{g:?}");
+    }
+    assert!(max_pitch >= 2048 + 280, "it went to the limit: {max_pitch}");
+}
+
+#[test]
+fn a_silent_host_makes_it_ease_to_neutral_then_go_limp_and_say_why() {
+    let (mut b, mut h) = running();
+    for k in 0..50u32 {
+        let now = 1010 + 10 * k;
+        h.send(
+            &mut b,
+            ToBridge::Setpoint {
+                t_ms: now,
+                deg: [20.0, 40.0, 10.0],
+            },
+            now,
+        );
+        cycle(&mut b, now);
+    }
+    // The host goes silent at 1500 ms; the watchdog allows 100 ms.
+    let mut went_limp = None;
+    let mut last = [0; 3];
+    for k in 0..200u32 {
+        let now = 1510 + 10 * k;
+        let p = cycle(&mut b, now);
+        if let Some(g) = goals(&p) {
+            last = g;
+        }
+        if torque(&p) == Some(0) {
+            went_limp = Some(now);
+            break;
+        }
+        if now <= 1600 {
+            assert_eq!(b.state(), State::Running, "within the watchdog at {now}");
+        }
+    }
+    assert_eq!(b.state(), State::Limp(Reason::HostSilent));
+    let at = went_limp.expect("torque off after easing out");
+    assert!(
+        (1600..=1600 + 1500 + 30).contains(&at),
+        "eased out within ease_s: {at}"
+    );
+    assert_eq!(last, [2048; 3], "at neutral before going limp");
+    let mut out = [0u8; MAX_FRAME];
+    let n = b.host_frame(at, &mut out).expect("telemetry due");
+    let mut rx = Receiver::<ToHost>::new();
+    let msg = out[..n].iter().find_map(|&x| rx.push(x)).expect("a frame");
+    match msg.1 {
+        ToHost::Telemetry(t) => {
+            assert!(t.watchdog_fired);
+            assert_eq!(t.eased_out, Some(Reason::HostSilent));
+        }
+        other => panic!("telemetry, got {other:?}"),
+    }
+    // Back: a new Start from where the head is clears it.
+    answer(&mut b, [2048; 3], 0, at + 5);
+    h.send(&mut b, ToBridge::Start, at + 10);
+    assert_eq!(b.state(), State::Running);
+}
+
+#[test]
+fn a_servo_that_refuses_makes_the_head_ease_out() {
+    let (mut b, mut h) = running();
+    cycle(&mut b, 1010);
+    h.send(
+        &mut b,
+        ToBridge::Setpoint {
+            t_ms: 1020,
+            deg: [10.0, 0.0, 0.0],
+        },
+        1020,
+    );
+    answer(&mut b, [2048; 3], 0x07, 1021);
+    assert_eq!(
+        b.state(),
+        State::EasingOut(Reason::ServoRefused { joint: 2, code: 7 })
+    );
+}
+
+#[test]
+fn damaged_and_replayed_frames_are_not_acted_on() {
+    let (mut b, _) = running();
+    cycle(&mut b, 1010);
+    // A Stop with a broken CRC, then a replayed old frame (sequence 1): nothing happens.
+    let mut out = [0u8; MAX_FRAME];
+    let n = encode(10, &ToBridge::Stop, &mut out).expect("encode");
+    out[1] ^= 0x10;
+    for &x in &out[..n] {
+        b.host_byte(x, 1015);
+    }
+    let n = encode(1, &ToBridge::TorqueOff, &mut out).expect("encode");
+    for &x in &out[..n] {
+        b.host_byte(x, 1016);
+    }
+    assert_eq!(b.state(), State::Running);
+    let d = b.rx.dropped;
+    assert_eq!((d.damaged, d.stale), (1, 1));
+}
+
+#[test]
+fn hello_is_answered_with_the_link_version() {
+    let mut b = Bridge::new();
+    let mut h = Host { seq: 0 };
+    h.send(
+        &mut b,
+        ToBridge::Hello {
+            version: link::VERSION,
+        },
+        0,
+    );
+    let mut out = [0u8; MAX_FRAME];
+    let n = b.host_frame(1, &mut out).expect("hello");
+    let mut rx = Receiver::<ToHost>::new();
+    let (_, msg) = out[..n].iter().find_map(|&x| rx.push(x)).expect("frame");
+    assert_eq!(
+        msg,
+        ToHost::Hello {
+            version: link::VERSION
+        }
+    );
+    assert!(
+        b.host_frame(2, &mut out).is_none(),
+        "no telemetry unconfigured"
+    );
+}
