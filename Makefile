@@ -4,7 +4,7 @@ SHELL := /bin/bash
 CARGO ?= cargo
 SAMPLE := assets/speech/arctic_a0007.wav
 
-.PHONY: run test setup lint robot-build unit fuzz reference-check bench
+.PHONY: run test setup lint robot-build firmware unit fuzz reference-check bench
 
 ## The main job: the bundled speech moves the simulated head (features → network → shaper →
 ## Dynamixel bus on a pty → MuJoCo), in real time, and a video of it with the speech. The build
@@ -14,7 +14,7 @@ run: setup
 
 ## Every test: formatting, lints, no_std build, the robot build, unit, property and integration
 ## tests. The workspace builds with the simulated head (cargo feature `sim`).
-test: setup lint robot-build unit fuzz
+test: setup lint robot-build firmware unit fuzz
 
 setup:
 	@scripts/setup
@@ -31,6 +31,16 @@ lint:
 ## checkout, runs from anywhere.
 robot-build:
 	scripts/check_robot_build
+
+## The bridge firmware for the MPS2-AN386 (QEMU's Cortex-M4F), its own build out of the host
+## workspace; tests/bridge_qemu.rs runs it.
+FIRMWARE := firmware/boards/mps2-an386
+# (Run from its folder: its .cargo/config.toml picks the Cortex-M target by where cargo runs.)
+firmware:
+	cd $(FIRMWARE) && $(CARGO) fmt --check
+	cd $(FIRMWARE) && $(CARGO) clippy --release -- -D warnings
+	cd $(FIRMWARE) && $(CARGO) build --release
+	size $(FIRMWARE)/target/thumbv7em-none-eabihf/release/nod-bridge-mps2-an386
 
 unit:
 	$(CARGO) test --workspace --release --features nod/sim

@@ -95,6 +95,14 @@ impl Bridge {
         self.state
     }
 
+    /// Milliseconds between control cycles: the configured control rate's period (10 ms
+    /// until configured).
+    pub fn period_ms(&self) -> u32 {
+        self.config
+            .map_or(10, |c| (1000.0 / c.shaper.control_rate_hz) as u32)
+            .max(1)
+    }
+
     fn ids(&self) -> Option<[u8; 3]> {
         Some(self.config?.shaper.joints.map(|j| j.id))
     }
