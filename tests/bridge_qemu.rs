@@ -147,7 +147,11 @@ fn the_bridge_firmware_on_an_emulated_cortex_m4_answers_configures_and_keeps_tim
         }),
         "{got:?}"
     );
-    assert_eq!(sync_reads(&servo.lock().expect("lock")), 0, "unconfigured: the bus is quiet");
+    assert_eq!(
+        sync_reads(&servo.lock().expect("lock")),
+        0,
+        "unconfigured: the bus is quiet"
+    );
     let robot = nod::robot::Robot::load(None).expect("default robot");
     let config = Config {
         shaper: robot.shaper,
@@ -166,7 +170,10 @@ fn the_bridge_firmware_on_an_emulated_cortex_m4_answers_configures_and_keeps_tim
     let reads = sync_reads(&servo.lock().expect("lock"));
     // 100 Hz cycles and 50 Hz telemetry on TIMER0's clock, which QEMU runs at wall time.
     let rate = |n: usize| n as f64 / wall_s;
-    assert!((70.0..=130.0).contains(&rate(reads)), "{reads} Sync Reads in {wall_s:.2} s");
+    assert!(
+        (70.0..=130.0).contains(&rate(reads)),
+        "{reads} Sync Reads in {wall_s:.2} s"
+    );
     assert!(
         (30.0..=70.0).contains(&rate(telemetry)),
         "{telemetry} telemetry frames in {wall_s:.2} s"

@@ -1,9 +1,11 @@
 //! The safety bridge next to the servos (issue 16): a microcontroller between `nod` and the
 //! Dynamixel bus that keeps the head safe whatever the host does. This crate is its
-//! board-independent logic: no I/O, no clock, no allocation. A board calls [`Bridge::host_byte`]
-//! and [`Bridge::servo_byte`] with what its UARTs receive, [`Bridge::cycle`] at the control rate
-//! (which hands it the servo packets to send) and [`Bridge::host_frame`] for what to send the
-//! host, always with its own millisecond clock; so every behaviour runs in host tests.
+//! board-independent logic: no I/O, no clock, no allocation. [`Bridge`] takes the bytes the UARTs
+//! received ([`Bridge::host_byte`], [`Bridge::servo_byte`]), runs the control cycle
+//! ([`Bridge::cycle`], which hands it the servo packets to send) and says what to send the host
+//! ([`Bridge::host_frame`]), always on a millisecond clock it is given; [`board::Runner`] is the
+//! loop around it over `embedded-io` UARTs and an `embedded-hal` direction pin, so a board is
+//! only its ports and its clock, and every behaviour runs in host tests.
 //!
 //! What it enforces, on its own clock: the same shaper as the host (angle, velocity and
 //! acceleration limits whatever the host sends), goals := present before torque on (no jump),
@@ -17,6 +19,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod board;
 pub mod servos;
 #[cfg(test)]
 mod tests;

@@ -298,3 +298,145 @@ fn hello_is_answered_with_the_link_version() {
         "no telemetry unconfigured"
     );
 }
+
+mod runner {
+    use super::*;
+    use crate::board::{Board, Runner};
+    use core::cell::RefCell;
+    use std::collections::VecDeque;
+    use std::rc::Rc;
+
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum Event {
+        Pin(bool),
+        ServoWrite,
+        ServoFlush,
+    }
+
+    type Log = Rc<RefCell<Vec<Event>>>;
+
+    /// A UART: bytes to receive, bytes sent; servo writes are logged.
+    struct Port {
+        rx: VecDeque<u8>,
+        tx: Vec<u8>,
+        log: Option<Log>,
+    }
+
+    impl embedded_io::ErrorType for Port {
+        type Error = core::convert::Infallible;
+    }
+    impl embedded_io::Read for Port {
+        fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
+            let n = buf.len().min(self.rx.len());
+            for b in buf.iter_mut().take(n) {
+                *b = self.rx.pop_front().expect("byte");
+            }
+            Ok(n)
+        }
+    }
+    impl embedded_io::ReadReady for Port {
+        fn read_ready(&mut self) -> Result<bool, Self::Error> {
+            Ok(!self.rx.is_empty())
+        }
+    }
+    impl embedded_io::Write for Port {
+        fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+            if let Some(l) = &self.log {
+                l.borrow_mut().push(Event::ServoWrite);
+            }
+            self.tx.extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> Result<(), Self::Error> {
+            if let Some(l) = &self.log {
+                l.borrow_mut().push(Event::ServoFlush);
+            }
+            Ok(())
+        }
+    }
+
+    struct Pin(Log);
+    impl embedded_hal::digital::ErrorType for Pin {
+        type Error = core::convert::Infallible;
+    }
+    impl embedded_hal::digital::OutputPin for Pin {
+        fn set_low(&mut self) -> Result<(), Self::Error> {
+            self.0.borrow_mut().push(Event::Pin(false));
+            Ok(())
+        }
+        fn set_high(&mut self) -> Result<(), Self::Error> {
+            self.0.borrow_mut().push(Event::Pin(true));
+            Ok(())
+        }
+    }
+
+    fn port(log: Option<Log>) -> Port {
+        Port {
+            rx: VecDeque::new(),
+            tx: Vec::new(),
+            log,
+        }
+    }
+
+    #[test]
+    fn the_loop_routes_the_ports_and_turns_the_bus_around_for_each_cycle() {
+        let log: Log = Rc::default();
+        let mut r = Runner::new(Board {
+            host: port(None),
+            servos: port(Some(Rc::clone(&log))),
+            direction: Pin(Rc::clone(&log)),
+        });
+        let mut out = [0u8; MAX_FRAME];
+        let mut seq = 0;
+        for msg in [
+            ToBridge::Hello {
+                version: link::VERSION,
+            },
+            ToBridge::Config(config()),
+        ] {
+            seq += 1;
+            let n = encode(seq, &msg, &mut out).expect("encode");
+            r.board.host.rx.extend(&out[..n]);
+        }
+        r.poll(0);
+        // The bus set to receive at start; then one cycle: high, its packets, flushed, low.
+        let events = log.borrow().clone();
+        assert_eq!(events.first(), Some(&Event::Pin(false)));
+        let cycle = &events[1..];
+        assert_eq!(cycle.first(), Some(&Event::Pin(true)));
+        assert_eq!(
+            &cycle[cycle.len() - 2..],
+            [Event::ServoFlush, Event::Pin(false)]
+        );
+        assert!(
+            cycle[1..cycle.len() - 2]
+                .iter()
+                .all(|e| *e == Event::ServoWrite)
+        );
+        // The Sync Read went out; the Hello's answer went to the host.
+        let mut p = Parser::new();
+        let reads = r
+            .board
+            .servos
+            .tx
+            .iter()
+            .filter_map(|&b| p.feed(b).ok().flatten())
+            .filter(|f| f.instruction == ins::SYNC_READ)
+            .count();
+        assert_eq!(reads, 1);
+        let mut rx = Receiver::<ToHost>::new();
+        let first = r.board.host.tx.iter().find_map(|&b| rx.push(b));
+        assert_eq!(
+            first.map(|(_, m)| m),
+            Some(ToHost::Hello {
+                version: link::VERSION
+            })
+        );
+        // Not due again before its period.
+        r.poll(5);
+        assert_eq!(log.borrow().len(), events.len());
+        r.poll(10);
+        assert!(log.borrow().len() > events.len());
+        assert_eq!(r.errors, crate::board::PortErrors::default());
+    }
+}

@@ -1,12 +1,13 @@
 //! The safety bridge on an MPS2-AN386 (Cortex-M4F at 25 MHz), as QEMU emulates it: UART0 is
 //! the link to the host, UART1 the Dynamixel bus, TIMER0 the clock. The board layer is only the
-//! register access; everything else is `nod_bridge::Bridge`.
+//! register access behind `embedded-io` / `embedded-hal`; the loop and everything else is
+//! `nod_bridge` (`board::Runner`).
 #![no_std]
 #![no_main]
 
+use core::convert::Infallible;
 use cortex_m_rt::entry;
-use nod_bridge::Bridge;
-use nod_core::link::MAX_FRAME;
+use nod_bridge::board::{Board, Runner};
 use panic_halt as _;
 
 /// A CMSDK APB UART (ARM DDI 0479: DATA, STATE, CTRL, INTSTATUS, BAUDDIV).
@@ -43,15 +44,65 @@ impl Uart {
         u
     }
 
-    fn read(&self) -> Option<u8> {
-        (self.read_reg(Self::STATE) & Self::RX_FULL != 0).then(|| self.read_reg(Self::DATA) as u8)
+    fn ready(&self) -> bool {
+        self.read_reg(Self::STATE) & Self::RX_FULL != 0
     }
+}
 
-    fn write_all(&self, bytes: &[u8]) {
-        for &b in bytes {
+impl embedded_io::ErrorType for Uart {
+    type Error = Infallible;
+}
+
+impl embedded_io::ReadReady for Uart {
+    fn read_ready(&mut self) -> Result<bool, Infallible> {
+        Ok(self.ready())
+    }
+}
+
+impl embedded_io::Read for Uart {
+    /// Blocks for the first byte, as `embedded-io` asks; takes what else is waiting.
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Infallible> {
+        if buf.is_empty() {
+            return Ok(0);
+        }
+        while !self.ready() {}
+        let mut n = 0;
+        while n < buf.len() && self.ready() {
+            buf[n] = self.read_reg(Self::DATA) as u8;
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+impl embedded_io::Write for Uart {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Infallible> {
+        for &b in buf {
             while self.read_reg(Self::STATE) & Self::TX_FULL != 0 {}
             self.write_reg(Self::DATA, u32::from(b));
         }
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> Result<(), Infallible> {
+        while self.read_reg(Self::STATE) & Self::TX_FULL != 0 {}
+        Ok(())
+    }
+}
+
+/// QEMU's UART needs no direction pin (a board with a half-duplex TTL bus passes its GPIO).
+struct NoPin;
+
+impl embedded_hal::digital::ErrorType for NoPin {
+    type Error = Infallible;
+}
+
+impl embedded_hal::digital::OutputPin for NoPin {
+    fn set_low(&mut self) -> Result<(), Infallible> {
+        Ok(())
+    }
+    fn set_high(&mut self) -> Result<(), Infallible> {
+        Ok(())
     }
 }
 
@@ -90,26 +141,13 @@ impl Clock {
 
 #[entry]
 fn main() -> ! {
-    let host = Uart::start(0x4000_4000);
-    let servos = Uart::start(0x4000_5000);
     let mut clock = Clock::start();
-    let mut bridge = Bridge::new();
-    let mut frame = [0u8; MAX_FRAME];
-    let mut next_cycle_ms = 0u32;
+    let mut runner = Runner::new(Board {
+        host: Uart::start(0x4000_4000),
+        servos: Uart::start(0x4000_5000),
+        direction: NoPin,
+    });
     loop {
-        let now = clock.now_ms();
-        while let Some(b) = host.read() {
-            bridge.host_byte(b, now);
-        }
-        while let Some(b) = servos.read() {
-            bridge.servo_byte(b, now);
-        }
-        if now.wrapping_sub(next_cycle_ms) < u32::MAX / 2 {
-            bridge.cycle(now, |p| servos.write_all(p));
-            next_cycle_ms = now + bridge.period_ms();
-        }
-        if let Some(n) = bridge.host_frame(now, &mut frame) {
-            host.write_all(&frame[..n]);
-        }
+        runner.poll(clock.now_ms());
     }
 }
