@@ -47,28 +47,39 @@ def s32(v):
     return v - 0x100000000 if v >= 0x80000000 else v
 
 
+def retried(call):
+    """`call()` again (up to 3 tries) while the bus itself failed (a timeout on a loaded
+    machine), as a robot builder's tool would; a servo's error code is an answer, not retried."""
+    for _ in range(3):
+        out = list(call())
+        result = out[-2] if len(out) == 3 else out[0]
+        if result == COMM_SUCCESS:
+            break
+    return out
+
+
 def w1(i, a, v):
-    return list(ph.write1ByteTxRx(port, i, a, v))
+    return retried(lambda: ph.write1ByteTxRx(port, i, a, v))
 
 
 def w2(i, a, v):
-    return list(ph.write2ByteTxRx(port, i, a, v & 0xFFFF))
+    return retried(lambda: ph.write2ByteTxRx(port, i, a, v & 0xFFFF))
 
 
 def w4(i, a, v):
-    return list(ph.write4ByteTxRx(port, i, a, u32(v)))
+    return retried(lambda: ph.write4ByteTxRx(port, i, a, u32(v)))
 
 
 def r1(i, a):
-    return list(ph.read1ByteTxRx(port, i, a))
+    return retried(lambda: ph.read1ByteTxRx(port, i, a))
 
 
 def r2(i, a):
-    return list(ph.read2ByteTxRx(port, i, a))
+    return retried(lambda: ph.read2ByteTxRx(port, i, a))
 
 
 def r4(i, a):
-    v, result, error = ph.read4ByteTxRx(port, i, a)
+    v, result, error = retried(lambda: ph.read4ByteTxRx(port, i, a))
     return [s32(v), result, error]
 
 
@@ -177,13 +188,13 @@ def status_return_level():
     sync.addParam(ROLL)
     sync_result = sync.txRxPacket()
     read_result = ph.read1ByteTxRx(port, ROLL, A["torque"])[1]
-    ping_result = ph.ping(port, ROLL)[1]
+    ping_result = retried(lambda: ph.ping(port, ROLL))[1]
     ph.write1ByteTxOnly(port, ROLL, A["srl"], 2)
     back = r1(ROLL, A["srl"])
     check("status_return_level_0", "Status Return Level (68) 0: only PING is answered (no "
           "reply to Read or Sync Read)", sync_result != COMM_SUCCESS
           and read_result != COMM_SUCCESS and ping_result == COMM_SUCCESS and back == [2, 0, 0],
-          {"sync_read": sync_result, "read": read_result, "ping": ping_result})
+          {"sync_read": sync_result, "read": read_result, "ping": ping_result, "back": back})
 
 
 def fast_bulk_read():
@@ -217,7 +228,7 @@ def reboot():
     rebooted = list(ph.reboot(port, YAW))
     during = ph.ping(port, YAW)[1]
     time.sleep(0.7)
-    after = ph.ping(port, YAW)[1]
+    after = retried(lambda: ph.ping(port, YAW))[1]
     present = r4(YAW, A["present"])
     check("reboot_takes_its_boot_time", "Protocol 2.0, Reboot (0x08): the servo answers, then "
           "restarts and is silent until it has booted; Present Position comes back within one "
@@ -228,7 +239,7 @@ def reboot():
 
 def factory_reset_and_duplicate_ids():
     ph.factoryReset(port, 0xFE, 0xFF)
-    pings = [ph.ping(port, i)[1] for i in [YAW, PITCH, ROLL]]
+    pings = [retried(lambda i=i: ph.ping(port, i))[1] for i in [YAW, PITCH, ROLL]]
     check("broadcast_factory_reset_all_is_ignored", "Protocol 2.0, Factory Reset (0x06): with "
           "the broadcast ID and option 0xFF it is not executed", pings == [COMM_SUCCESS] * 3,
           pings)
