@@ -475,14 +475,16 @@ impl Servo {
             .collect())
     }
 
-    /// Whether Status Return Level lets this servo answer `instruction` (e-manual "Status
-    /// Return Level (68)": 0 answers PING only, 1 also the read instructions, 2 all).
-    fn answers(&self, instruction: u8) -> bool {
+    /// Whether Status Return Level `level` lets this servo answer `instruction` (e-manual
+    /// "Status Return Level (68)": 0 answers PING only, 1 also the read instructions, 2 all).
+    /// The level is the one in force when the instruction arrived: a write that changes it is
+    /// answered, or not, by the old level.
+    fn answers(level: u8, instruction: u8) -> bool {
         let read = matches!(
             instruction,
             ins::READ | ins::SYNC_READ | ins::BULK_READ | ins::FAST_SYNC_READ | ins::FAST_BULK_READ
         );
-        match self.table[usize::from(addr::STATUS_RETURN_LEVEL)] {
+        match level {
             0 => instruction == ins::PING,
             1 => instruction == ins::PING || read,
             _ => true,
@@ -497,7 +499,8 @@ impl Servo {
             return None;
         }
         self.since_packet_s = 0.0;
-        if !self.answers(ins::FAST_SYNC_READ) {
+        let level = self.table[usize::from(addr::STATUS_RETURN_LEVEL)];
+        if !Self::answers(level, ins::FAST_SYNC_READ) {
             return None;
         }
         Some(match self.read(a, len) {
@@ -543,6 +546,7 @@ impl Servo {
             return;
         }
         self.since_packet_s = 0.0;
+        let level = self.table[usize::from(addr::STATUS_RETURN_LEVEL)];
         let read_reply = |s: &Self, a: Option<u16>, len: Option<u16>| match (a, len) {
             (Some(a), Some(len)) => Some(match s.read(a, len) {
                 Ok(d) => (0, d),
@@ -650,7 +654,7 @@ impl Servo {
             }
             _ => unicast.then(|| (error::INSTRUCTION, vec![])),
         };
-        if let Some((code, data)) = answer.filter(|_| self.answers(f.instruction)) {
+        if let Some((code, data)) = answer.filter(|_| Self::answers(level, f.instruction)) {
             let mut out = [0u8; 2 * TABLE_BYTES + 32];
             let mut scratch = [0u8; TABLE_BYTES + 8];
             if let Ok(n) = encode_status(&mut out, me, self.error_byte(code), &data, &mut scratch) {

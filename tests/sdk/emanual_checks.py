@@ -50,7 +50,11 @@ def s32(v):
 def retried(call):
     """`call()` again (up to 3 tries) while the bus itself failed (a timeout on a loaded
     machine), as a robot builder's tool would; a servo's error code is an answer, not retried."""
-    for _ in range(3):
+    for attempt in range(3):
+        if attempt:
+            # A late reply to the failed try must not pass for this one's.
+            time.sleep(0.05)
+            port.clearPort()
         out = list(call())
         result = out[-2] if len(out) == 3 else out[0]
         if result == COMM_SUCCESS:
@@ -183,18 +187,24 @@ def bus_watchdog():
 
 
 def status_return_level():
-    ph.write1ByteTxOnly(port, ROLL, A["srl"], 0)
+    # Answered by the level in force when it arrives: this write by 2, the one back by 0.
+    to_zero = w1(ROLL, A["srl"], 0)
     sync = GroupSyncRead(port, ph, A["present"], 4)
     sync.addParam(ROLL)
     sync_result = sync.txRxPacket()
     read_result = ph.read1ByteTxRx(port, ROLL, A["torque"])[1]
     ping_result = retried(lambda: ph.ping(port, ROLL))[1]
     ph.write1ByteTxOnly(port, ROLL, A["srl"], 2)
+    # Anything still in flight from the unanswered requests' retries is not the read-back.
+    time.sleep(0.05)
+    port.clearPort()
     back = r1(ROLL, A["srl"])
     check("status_return_level_0", "Status Return Level (68) 0: only PING is answered (no "
           "reply to Read or Sync Read)", sync_result != COMM_SUCCESS
-          and read_result != COMM_SUCCESS and ping_result == COMM_SUCCESS and back == [2, 0, 0],
-          {"sync_read": sync_result, "read": read_result, "ping": ping_result, "back": back})
+          and read_result != COMM_SUCCESS and ping_result == COMM_SUCCESS and back == [2, 0, 0]
+          and to_zero == [0, 0],
+          {"to_zero": to_zero, "sync_read": sync_result, "read": read_result,
+           "ping": ping_result, "back": back})
 
 
 def fast_bulk_read():
