@@ -251,7 +251,7 @@ impl Bridge {
             if now_ms.wrapping_sub(self.next_telemetry_ms) > u32::MAX / 2 {
                 return None; // not due yet
             }
-            self.next_telemetry_ms = now_ms + 1000 / u32::from(c.telemetry_hz);
+            self.next_telemetry_ms = now_ms.wrapping_add(1000 / u32::from(c.telemetry_hz));
             ToHost::Telemetry(self.telemetry(now_ms, &c))
         };
         self.tx_seq = self.tx_seq.wrapping_add(1);
