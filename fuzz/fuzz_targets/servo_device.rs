@@ -25,7 +25,11 @@ fuzz_target!(|data: &[u8]| {
     }
     // Each reply on its own is one well-formed status packet from the servo that sent it. A
     // Fast Sync Read reply (from the broadcast ID) is left out: as on real servos it is not
-    // byte-stuffed, so a general parser need not read it.
+    // byte-stuffed, so a general parser need not read it. So are inputs that gave two servos
+    // one ID: their replies collide into garbage on purpose (seeds/duplicate_ids_collide.bin).
+    if bus.collisions > 0 {
+        return;
+    }
     let mut start = 0;
     for &(id, end) in &bus.reply_ends {
         let reply = &out[start..end];

@@ -2,7 +2,8 @@
 """Writes the fuzzers' seed inputs (fuzz/seeds/TARGET/): small valid examples of each format,
 from which libFuzzer mutates. Inputs a fuzzer once failed on are kept there as they came
 (servo_device/fast_sync_read_unstuffed.bin: a Fast Sync Read reply is not byte-stuffed, which
-the harness once wrongly expected). robot_toml and model_json take the bundled files as they are:
+the harness once wrongly expected; servo_device/duplicate_ids_collide.bin: it gives two servos
+one ID, whose replies collide on purpose). robot_toml and model_json take the bundled files as they are:
     cp host/src/robot.default.toml fuzz/seeds/robot_toml/robot.toml
     cp assets/model/nod-live.json fuzz/seeds/model_json/
 """

@@ -16,6 +16,8 @@ pub struct Bus {
     pub goal_packets: u64,
     /// Where each reply appended by [`Bus::receive`] ends in its output, and who sent it.
     pub reply_ends: Vec<(u8, usize)>,
+    /// Replies garbled because several servos share their ID.
+    pub collisions: u64,
 }
 
 impl Bus {
@@ -27,6 +29,7 @@ impl Bus {
             rejected: 0,
             goal_packets: 0,
             reply_ends: Vec::new(),
+            collisions: 0,
         }
     }
 
@@ -121,6 +124,7 @@ impl Bus {
                     replies.push(r);
                 }
             }
+            self.collisions += u64::from(replies.len() > 1);
             if let Some(reply) = collide(replies) {
                 out.extend_from_slice(&reply);
                 self.reply_ends.push((id, out.len()));
