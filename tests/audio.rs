@@ -472,9 +472,12 @@ fn when_the_sound_freezes_the_head_waits_for_it() {
     std::thread::sleep(std::time::Duration::from_millis(1200));
     let pid = jack.child.id().to_string();
     let signal = |s: &str| Command::new("kill").args([s, &pid]).status().expect("kill");
+    let stopped = std::time::Instant::now();
     signal("-STOP");
     std::thread::sleep(std::time::Duration::from_millis(300));
     signal("-CONT");
+    // What the freeze really was: on a loaded machine the `kill`s themselves take a while.
+    let frozen_ms = stopped.elapsed().as_secs_f64() * 1e3;
     for line in lines {
         said.push_str(&line.expect("stderr"));
         said.push('\n');
@@ -487,7 +490,15 @@ fn when_the_sound_freezes_the_head_waits_for_it() {
         .and_then(|r| r.split_whitespace().next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no hold reported:\n{said}"));
-    assert!((15..=40).contains(&held), "held {held} periods\n{said}");
+    // At least half the freeze (the stall is seen within ~100 ms of the last callback). At
+    // most the freeze plus 250 ms: on a loaded machine late callbacks are waited for too
+    // (CI once held 44 periods for one 292 ms jump). Holding on after the sound resumed would
+    // make the goals late, which the sync measure below catches.
+    let frozen_periods = (frozen_ms / 10.0) as u64;
+    assert!(
+        (15..=frozen_periods + 25).contains(&held),
+        "froze {frozen_ms:.0} ms, held {held} periods\n{said}"
+    );
     // Still in sync, by the measures, over every setpoint whose sound's time is known.
     let v = sync_log_ms(&log);
     assert!(v.len() > 250, "{} setpoints measured\n{said}", v.len());
