@@ -40,7 +40,7 @@ firmware:
 	cd $(FIRMWARE) && $(CARGO) fmt --check
 	cd $(FIRMWARE) && $(CARGO) clippy --release -- -D warnings
 	cd $(FIRMWARE) && $(CARGO) build --release
-	size $(FIRMWARE)/target/thumbv7em-none-eabihf/release/nod-bridge-mps2-an386
+	size target/thumbv7em-none-eabihf/release/nod-bridge-mps2-an386
 
 unit:
 	$(CARGO) test --workspace --release --features nod/sim

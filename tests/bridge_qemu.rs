@@ -14,9 +14,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 fn firmware() -> PathBuf {
-    let elf = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(
-        "../firmware/boards/mps2-an386/target/thumbv7em-none-eabihf/release/nod-bridge-mps2-an386",
-    );
+    let elf = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../target/thumbv7em-none-eabihf/release/nod-bridge-mps2-an386");
     assert!(
         elf.exists(),
         "{} is missing: `make firmware` builds it",
@@ -158,6 +157,7 @@ fn the_bridge_firmware_on_an_emulated_cortex_m4_answers_configures_and_keeps_tim
         host_watchdog_ms: robot.bus.watchdog_ms,
         telemetry_hz: 50,
         torque_off_on_fault: true,
+        bus_watchdog_ms: 100,
     };
     send(&mut board, 2, ToBridge::Config(config));
     let start = Instant::now();

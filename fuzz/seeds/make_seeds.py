@@ -101,10 +101,11 @@ def link_frame(tag, seq, message):
 
 
 assert crc32c(b"123456789") == 0xE3069283  # CRC-32C's check value
-# Host to bridge (tag 0xB1): Hello {version 1}, Start, a Setpoint {t_ms 10, deg}, a duplicate;
+# Host to bridge (tag 0xB1): Hello {version 1}, Start, a Setpoint {t_ms 10, deg, speech}, a
+# duplicate;
 # bridge to host (0x4B): Hello.
 (D / "link_frames").mkdir(exist_ok=True)
 (D / "link_frames" / "session.bin").write_bytes(
     link_frame(0xB1, 0, bytes([0, 1])) + link_frame(0xB1, 1, bytes([2]))
-    + link_frame(0xB1, 2, bytes([1, 10]) + struct.pack("<3f", 1.5, -20.0, 0.0))
+    + link_frame(0xB1, 2, bytes([1, 10]) + struct.pack("<3f?", 1.5, -20.0, 0.0, True))
     + link_frame(0xB1, 2, bytes([3])) + link_frame(0x4B, 0, bytes([0, 1])))

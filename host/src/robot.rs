@@ -54,6 +54,21 @@ pub struct Bus {
     /// What the healthy servos do after a fault, once eased to neutral.
     #[serde(default = "default_on_fault")]
     pub on_fault: Torque,
+    /// What `port` leads to: the servos themselves, or a safety bridge in front of them.
+    #[serde(default)]
+    pub link: Link,
+}
+
+/// What the bus port leads to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Link {
+    /// The servos' bus (a U2D2 or another USB-TTL adapter): nod is the bus master.
+    #[default]
+    Direct,
+    /// A safety bridge's link (`firmware/`): the bridge is the bus master and enforces the
+    /// limits and a watchdog next to the servos.
+    Bridge,
 }
 
 /// Torque handling at the end of a run or after a fault.
@@ -304,6 +319,13 @@ impl Robot {
         }
         if f.bus.port.is_empty() {
             return Err(range("bus.port is empty: a device path or \"auto\"".into()));
+        }
+        if f.bus.link == Link::Bridge && f.bus.port == "auto" {
+            return Err(range(
+                "bus.port = \"auto\" finds a U2D2, not a safety bridge: with bus.link = \
+                 \"bridge\" name the bridge's port (`nod sim --bridge` prints it)"
+                    .into(),
+            ));
         }
         let limits = |j: &JointFile| (Degrees(j.min_deg), Degrees(j.max_deg));
         Ok(Self {

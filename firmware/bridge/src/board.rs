@@ -4,7 +4,7 @@
 
 use crate::Bridge;
 use embedded_hal::digital::OutputPin;
-use embedded_io::{Read, ReadReady, Write};
+use embedded_io::{Read, ReadReady, Write, WriteReady};
 use nod_core::link::MAX_FRAME;
 
 /// A board's ports.
@@ -36,8 +36,10 @@ pub struct Runner<H, S, D> {
     pub board: Board<H, S, D>,
     /// What went wrong on them.
     pub errors: PortErrors,
-    next_cycle_ms: u32,
+    /// The frame going to the host, and how much of it went.
     frame: [u8; MAX_FRAME],
+    frame_len: usize,
+    frame_sent: usize,
 }
 
 /// Every byte waiting on `port`, to `take` (stops at the first error, counted).
@@ -65,7 +67,7 @@ fn drain<P: Read + ReadReady>(port: &mut P, errors: &mut u32, mut take: impl FnM
 
 impl<H, S, D> Runner<H, S, D>
 where
-    H: Read + ReadReady + Write,
+    H: Read + ReadReady + Write + WriteReady,
     S: Read + ReadReady + Write,
     D: OutputPin,
 {
@@ -79,14 +81,16 @@ where
             bridge: Bridge::new(),
             board,
             errors,
-            next_cycle_ms: 0,
             frame: [0; MAX_FRAME],
+            frame_len: 0,
+            frame_sent: 0,
         }
     }
 
     /// One pass of the loop at `now_ms`: what the UARTs received, the control cycle when due
-    /// (the direction pin high while its packets go out), and a frame for the host if one is
-    /// due. Never blocks longer than writing what it has to send.
+    /// (the direction pin high while its packets go out), and as much of a frame for the host
+    /// as its UART takes now. Never waits for the host: a host link that stalls (a USB host
+    /// that stopped reading) delays telemetry, never the servos' cycle.
     pub fn poll(&mut self, now_ms: u32) {
         let (bridge, board, errors) = (&mut self.bridge, &mut self.board, &mut self.errors);
         drain(&mut board.host, &mut errors.host, |b| {
@@ -95,19 +99,35 @@ where
         drain(&mut board.servos, &mut errors.servos, |b| {
             bridge.servo_byte(b, now_ms)
         });
-        if now_ms.wrapping_sub(self.next_cycle_ms) < u32::MAX / 2 {
+        if bridge.due(now_ms) {
             let mut failed = board.direction.set_high().is_err();
             let servos = &mut board.servos;
             bridge.cycle(now_ms, |p| failed |= servos.write_all(p).is_err());
             failed |= servos.flush().is_err();
             failed |= board.direction.set_low().is_err();
             errors.servos += u32::from(failed);
-            self.next_cycle_ms = now_ms.wrapping_add(bridge.period_ms());
         }
-        if let Some(n) = bridge.host_frame(now_ms, &mut self.frame)
-            && board.host.write_all(&self.frame[..n]).is_err()
+        if self.frame_sent == self.frame_len
+            && let Some(n) = bridge.host_frame(now_ms, &mut self.frame)
         {
-            errors.host += 1;
+            (self.frame_len, self.frame_sent) = (n, 0);
+        }
+        while self.frame_sent < self.frame_len {
+            let sent = match board.host.write_ready() {
+                Ok(true) => board
+                    .host
+                    .write(&self.frame[self.frame_sent..self.frame_len]),
+                Ok(false) => break,
+                Err(e) => Err(e),
+            };
+            match sent {
+                Ok(n) => self.frame_sent += n.max(1),
+                Err(_) => {
+                    // The rest of the frame is lost; the host's receiver drops what came.
+                    errors.host += 1;
+                    self.frame_sent = self.frame_len;
+                }
+            }
         }
     }
 }

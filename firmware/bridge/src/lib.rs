@@ -9,11 +9,15 @@
 //!
 //! What it enforces, on its own clock: the same shaper as the host (angle, velocity and
 //! acceleration limits whatever the host sends), goals := present before torque on (no jump),
-//! and a host watchdog: a host silent for longer than `host_watchdog_ms` while the head moves
-//! makes it ease to neutral, then hold or go limp, and telemetry says why until the host starts
-//! it again. A servo that refuses or raises its alert bit is a fault the same way. (Not yet:
-//! the slow-rate reads of temperature, current and Hardware Error Status, the servos' own Bus
-//! Watchdog, and the board binaries; telemetry reports those fields as 0.)
+//! the servos' own Bus Watchdog armed at every start, and a host watchdog: a host silent for
+//! longer than `host_watchdog_ms` while the head moves makes it ease to neutral, then hold or
+//! go limp, and telemetry says why until the host starts it again. A servo that refuses,
+//! raises its alert bit or stops answering is a fault the same way.
+//!
+//! Cycles are paced by the host's setpoints while they come (a setpoint goes out on the servo
+//! bus as soon as it arrives, at most one cycle per half period, so the shaper's steps stay
+//! about a period apart), and by the bridge's own clock otherwise: a late host costs at most
+//! half a period before the bridge steps on its own.
 #![no_std]
 
 #[cfg(test)]
@@ -24,10 +28,18 @@ pub mod servos;
 #[cfg(test)]
 mod tests;
 
-use nod_core::link::{self, Config, MAX_FRAME, Reason, Receiver, Telemetry, ToBridge, ToHost};
+use nod_core::link::{
+    self, Config, MAX_FRAME, Mode, Reason, Receiver, Telemetry, ToBridge, ToHost,
+};
 use nod_core::shaper::{Phase, Shaper};
 use nod_core::units::{Degrees, Ticks};
-use servos::{Packet, Replies, Reply};
+use servos::{Packet, Read, Replies, Reply};
+
+/// A servo that misses this many Sync Reads in a row while the head moves is a fault.
+const SILENT_CYCLES: u8 = 3;
+
+/// The slow-rate read (current and temperature) comes every this many cycles.
+const HEALTH_EVERY: u32 = 10;
 
 /// Why the head eased out.
 pub type Why = Reason;
@@ -59,10 +71,23 @@ pub struct Bridge {
     target: [Degrees; 3],
     last_host_ms: Option<u32>,
     run_start_ms: u32,
+    speech: bool,
+    setpoint_pending: bool,
+    last_setpoint_ms: Option<u32>,
+    last_cycle_ms: Option<u32>,
+    cycles: u32,
+    goal: [f32; 3],
     present: [Option<Ticks>; 3],
+    unanswered: [u8; 3],
+    temperature_c: [u8; 3],
+    current_raw: [i16; 3],
+    hardware_error: [u8; 3],
+    read_hardware_error: bool,
+    reads: u32,
     replies: Replies,
-    pending: Option<Packet>,
+    pending: heapless::Vec<Packet, 4>,
     hello_due: bool,
+    status_due: bool,
     tx_seq: u16,
     next_telemetry_ms: u32,
 }
@@ -84,10 +109,23 @@ impl Bridge {
             target: [Degrees(0.0); 3],
             last_host_ms: None,
             run_start_ms: 0,
+            speech: false,
+            setpoint_pending: false,
+            last_setpoint_ms: None,
+            last_cycle_ms: None,
+            cycles: 0,
+            goal: [f32::NAN; 3],
             present: [None; 3],
+            unanswered: [0; 3],
+            temperature_c: [0; 3],
+            current_raw: [0; 3],
+            hardware_error: [0; 3],
+            read_hardware_error: false,
+            reads: 0,
             replies: Replies::default(),
-            pending: None,
+            pending: heapless::Vec::new(),
             hello_due: false,
+            status_due: false,
             tx_seq: 0,
             next_telemetry_ms: 0,
         }
@@ -106,6 +144,27 @@ impl Bridge {
             .max(1)
     }
 
+    /// Whether the control cycle is due at `now_ms`: at once for a setpoint that arrived
+    /// while the host paces the cycles (half a period after the last cycle at the earliest),
+    /// else a period after the last one (half a period more while the host paces, so a host a
+    /// little late still sets the beat).
+    pub fn due(&self, now_ms: u32) -> bool {
+        let Some(last) = self.last_cycle_ms else {
+            return true;
+        };
+        let since = now_ms.wrapping_sub(last);
+        let p = self.period_ms();
+        let paced = self.state == State::Running
+            && self
+                .last_setpoint_ms
+                .is_some_and(|at| now_ms.wrapping_sub(at) <= 2 * p);
+        if paced {
+            (self.setpoint_pending && 2 * since >= p) || 2 * since >= 3 * p
+        } else {
+            since >= p
+        }
+    }
+
     fn ids(&self) -> Option<[u8; 3]> {
         Some(self.config?.shaper.joints.map(|j| j.id))
     }
@@ -122,13 +181,23 @@ impl Bridge {
         self.last_host_ms = Some(now_ms);
         match msg {
             ToBridge::Hello { .. } => self.hello_due = true,
+            ToBridge::Status => self.status_due = true,
             ToBridge::Config(c) => self.configure(c),
-            ToBridge::Setpoint { deg, .. } => self.target = deg.map(Degrees),
+            ToBridge::Setpoint { deg, speech, .. } => {
+                self.target = deg.map(Degrees);
+                self.speech = speech;
+                self.setpoint_pending = true;
+                self.last_setpoint_ms = Some(now_ms);
+            }
             ToBridge::Start => self.start(now_ms),
             ToBridge::Stop => self.ease_out(now_ms, Why::Asked),
             ToBridge::TorqueOff => {
                 if let Some(ids) = self.ids() {
-                    self.pending = Some(servos::torque(ids, false));
+                    if self.pending.is_full() {
+                        self.pending.clear();
+                    }
+                    // Room was made above.
+                    let _ = self.pending.push(servos::torque(ids, false));
                     self.state = State::Limp(Why::Asked);
                 }
             }
@@ -148,8 +217,8 @@ impl Bridge {
         }
     }
 
-    /// Starts from where the head is: goals := present, then torque on. Refused until every
-    /// joint's present position is known.
+    /// Starts from where the head is: the Bus Watchdog cleared and armed, goals := present,
+    /// then torque on. Refused until every joint's present position is known and fresh.
     fn start(&mut self, now_ms: u32) {
         let (Some(c), Some(ids)) = (self.config, self.ids()) else {
             return;
@@ -157,6 +226,9 @@ impl Bridge {
         let [Some(a), Some(b), Some(d)] = self.present else {
             return;
         };
+        if self.unanswered.iter().any(|&n| n > 1) {
+            return;
+        }
         let present = [a, b, d];
         self.run_start_ms = now_ms;
         let deg = core::array::from_fn(|k| c.shaper.joints[k].to_degrees(present[k]));
@@ -164,12 +236,24 @@ impl Bridge {
         let mut shaper = Shaper::new(c.shaper);
         shaper.start(0.0, deg);
         self.shaper = Some(shaper);
-        self.pending = Some(servos::goals(ids, present));
+        self.pending.clear();
+        for p in [
+            servos::bus_watchdog(ids, 0),
+            servos::bus_watchdog(ids, c.bus_watchdog_ms),
+            servos::goals(ids, present),
+            servos::torque(ids, true),
+        ] {
+            // Four packets, four places.
+            let _ = self.pending.push(p);
+        }
+        self.cycles = 0;
         self.state = State::Running;
     }
 
+    /// Begins the ease to neutral, for the first reason only: a fault that repeats every cycle
+    /// (a servo still silent) must not restart the ease, or it would never end.
     fn ease_out(&mut self, now_ms: u32, why: Why) {
-        if !matches!(self.state, State::Running | State::EasingOut(_)) {
+        if self.state != State::Running {
             return;
         }
         let t = self.secs(now_ms);
@@ -187,12 +271,23 @@ impl Bridge {
                 joint,
                 ticks,
                 alert,
+                health,
             }) => {
                 self.present[joint] = Some(ticks);
+                self.unanswered[joint] = 0;
+                if let Some(h) = health {
+                    self.current_raw[joint] = h.current_raw;
+                    self.temperature_c[joint] = h.temperature_c;
+                }
                 if alert {
+                    self.read_hardware_error = true;
                     let joint = joint as u8;
                     self.ease_out(now_ms, Why::ServoAlert { joint });
                 }
+            }
+            Some(Reply::HardwareError { joint, status }) => {
+                self.unanswered[joint] = 0;
+                self.hardware_error[joint] = status;
             }
             Some(Reply::Refused { joint, code }) => {
                 let joint = joint as u8;
@@ -202,9 +297,11 @@ impl Bridge {
         }
     }
 
-    /// The control cycle at `now_ms`: hands `send` the packets for the servo bus (at most a
-    /// torque or start packet, the goals, and the Sync Read of present positions).
+    /// The control cycle at `now_ms`: hands `send` the packets for the servo bus (the start
+    /// or torque packets when due, the goals, and one Sync Read).
     pub fn cycle(&mut self, now_ms: u32, mut send: impl FnMut(&[u8])) {
+        self.last_cycle_ms = Some(now_ms);
+        self.setpoint_pending = false;
         let (Some(c), Some(ids)) = (self.config, self.ids()) else {
             return;
         };
@@ -214,17 +311,20 @@ impl Bridge {
         if self.state == State::Running && silent {
             self.ease_out(now_ms, Why::HostSilent);
         }
-        if let Some(p) = self.pending.take() {
-            send(p.bytes());
-            if self.state == State::Running {
-                // Goals := present went first; now torque on.
-                send(servos::torque(ids, true).bytes());
-            }
+        if let Some(joint) = self.unanswered.iter().position(|&n| n >= SILENT_CYCLES) {
+            let joint = joint as u8;
+            self.ease_out(now_ms, Why::ServoSilent { joint });
         }
+        for p in &self.pending {
+            send(p.bytes());
+        }
+        self.pending.clear();
         let t = self.secs(now_ms);
         if let (State::Running | State::EasingOut(_), Some(shaper)) = (self.state, &mut self.shaper)
         {
-            let o = shaper.step(t, self.target, true);
+            let o = shaper.step(t, self.target, self.speech);
+            self.goal = o.setpoint.map(|d| d.0);
+            self.cycles = self.cycles.wrapping_add(1);
             let ticks = core::array::from_fn(|k| c.shaper.joints[k].to_ticks(o.setpoint[k]));
             send(servos::goals(ids, ticks).bytes());
             if let (State::EasingOut(why), Phase::Stopped) = (self.state, o.phase) {
@@ -236,43 +336,71 @@ impl Bridge {
                 };
             }
         }
-        send(servos::read_present(ids).bytes());
+        self.reads = self.reads.wrapping_add(1);
+        let what = if core::mem::take(&mut self.read_hardware_error) {
+            Read::HardwareError
+        } else if self.reads % HEALTH_EVERY == 0 {
+            Read::Health
+        } else {
+            Read::Present
+        };
+        send(servos::read(ids, what).bytes());
+        for n in &mut self.unanswered {
+            *n = n.saturating_add(1);
+        }
     }
 
-    /// The next frame for the host at `now_ms`, if one is due: the answer to its Hello, or
-    /// telemetry at the configured rate.
+    /// The next frame for the host at `now_ms`, if one is due: the answer to its Hello or
+    /// status request, or telemetry at the configured rate.
     pub fn host_frame(&mut self, now_ms: u32, out: &mut [u8; MAX_FRAME]) -> Option<usize> {
         let msg = if core::mem::take(&mut self.hello_due) {
             ToHost::Hello {
                 version: link::VERSION,
             }
+        } else if core::mem::take(&mut self.status_due) {
+            ToHost::Status(link::Status {
+                version: link::VERSION,
+                config: self.config,
+                telemetry: self.telemetry(now_ms),
+            })
         } else {
             let c = self.config?;
             if now_ms.wrapping_sub(self.next_telemetry_ms) > u32::MAX / 2 {
                 return None; // not due yet
             }
             self.next_telemetry_ms = now_ms.wrapping_add(1000 / u32::from(c.telemetry_hz));
-            ToHost::Telemetry(self.telemetry(now_ms, &c))
+            ToHost::Telemetry(self.telemetry(now_ms))
         };
         self.tx_seq = self.tx_seq.wrapping_add(1);
         link::encode(self.tx_seq, &msg, out).ok()
     }
 
-    fn telemetry(&self, now_ms: u32, c: &Config) -> Telemetry {
-        let present_deg = core::array::from_fn(|k| {
-            self.present[k].map_or(f32::NAN, |t| c.shaper.joints[k].to_degrees(t).0)
+    fn telemetry(&self, now_ms: u32) -> Telemetry {
+        let present_deg = core::array::from_fn(|k| match (self.present[k], self.config) {
+            (Some(t), Some(c)) => c.shaper.joints[k].to_degrees(t).0,
+            _ => f32::NAN,
         });
-        let why = match self.state {
-            State::EasingOut(w) | State::Holding(w) | State::Limp(w) => Some(w),
-            _ => None,
+        let (mode, why) = match self.state {
+            State::Unconfigured => (Mode::Unconfigured, None),
+            State::Ready => (Mode::Ready, None),
+            State::Running => (Mode::Running, None),
+            State::EasingOut(w) => (Mode::EasingOut, Some(w)),
+            State::Holding(w) => (Mode::Holding, Some(w)),
+            State::Limp(w) => (Mode::Limp, Some(w)),
         };
         Telemetry {
             t_ms: now_ms,
+            mode,
+            goal_deg: self.goal,
+            cycles: self.cycles,
             present_deg,
+            temperature_c: self.temperature_c,
+            current_raw: self.current_raw,
+            hardware_error: self.hardware_error,
             watchdog_fired: why == Some(Why::HostSilent),
+            bus_damaged: self.replies.damaged,
             eased_out: why,
             dropped: self.rx.dropped,
-            ..Telemetry::default()
         }
     }
 }

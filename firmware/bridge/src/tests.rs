@@ -39,6 +39,7 @@ fn config() -> Config {
         host_watchdog_ms: 100,
         telemetry_hz: 50,
         torque_off_on_fault: true,
+        bus_watchdog_ms: 100,
     }
 }
 
@@ -107,6 +108,26 @@ fn answer(b: &mut Bridge, ticks: [i32; 3], roll_error: u8, now_ms: u32) {
     }
 }
 
+/// A cycle whose Sync Read the servos answer, as if each were where it was last sent (its
+/// goal this cycle, else 2048). Returns the cycle's packets.
+fn answered(b: &mut Bridge, now_ms: u32) -> Vec<(u8, Vec<u8>)> {
+    let p = cycle(b, now_ms);
+    let at = goals(&p).unwrap_or([2048; 3]);
+    answer(b, at, 0, now_ms + 1);
+    p
+}
+
+/// A setpoint at neutral from the host, then an [`answered`] cycle.
+fn fed(b: &mut Bridge, h: &mut Host, now_ms: u32) -> Vec<(u8, Vec<u8>)> {
+    let msg = ToBridge::Setpoint {
+        t_ms: now_ms,
+        deg: [0.0; 3],
+        speech: true,
+    };
+    h.send(b, msg, now_ms);
+    answered(b, now_ms)
+}
+
 /// A configured, started bridge at rest at 2048 ticks (0°) on every joint, at 1000 ms.
 fn running() -> (Bridge, Host) {
     let mut b = Bridge::new();
@@ -164,10 +185,11 @@ fn it_starts_where_the_head_is_then_torque_on_and_follows_within_the_limits() {
             ToBridge::Setpoint {
                 t_ms: now,
                 deg: [90.0, -170.0, f32::NAN],
+                speech: true,
             },
             now,
         );
-        let g = goals(&cycle(&mut b, now)).expect("goals every cycle");
+        let g = goals(&answered(&mut b, now)).expect("goals every cycle");
         max_pitch = max_pitch.max(g[0]);
         // ±25° pitch = ±284 ticks, ±60° yaw = ±683, ±20° roll = ±228 around 2048.
         assert!((2048 - 285..=2048 + 285).contains(&g[0]), "{g:?}");
@@ -187,17 +209,18 @@ fn a_silent_host_makes_it_ease_to_neutral_then_go_limp_and_say_why() {
             ToBridge::Setpoint {
                 t_ms: now,
                 deg: [20.0, 40.0, 10.0],
+                speech: true,
             },
             now,
         );
-        cycle(&mut b, now);
+        answered(&mut b, now);
     }
     // The host goes silent at 1500 ms; the watchdog allows 100 ms.
     let mut went_limp = None;
     let mut last = [0; 3];
     for k in 0..200u32 {
         let now = 1510 + 10 * k;
-        let p = cycle(&mut b, now);
+        let p = answered(&mut b, now);
         if let Some(g) = goals(&p) {
             last = g;
         }
@@ -242,6 +265,7 @@ fn a_servo_that_refuses_makes_the_head_ease_out() {
         ToBridge::Setpoint {
             t_ms: 1020,
             deg: [10.0, 0.0, 0.0],
+            speech: true,
         },
         1020,
     );
@@ -250,6 +274,178 @@ fn a_servo_that_refuses_makes_the_head_ease_out() {
         b.state(),
         State::EasingOut(Reason::ServoRefused { joint: 2, code: 7 })
     );
+}
+
+/// Sync Reads a cycle sent: (address, length).
+fn reads(packets: &[(u8, Vec<u8>)]) -> Vec<(u16, u16)> {
+    packets
+        .iter()
+        .filter(|(i, _)| *i == ins::SYNC_READ)
+        .map(|(_, p)| {
+            (
+                u16::from_le_bytes([p[0], p[1]]),
+                u16::from_le_bytes([p[2], p[3]]),
+            )
+        })
+        .collect()
+}
+
+/// One servo's status reply with `data`, to the bridge.
+fn reply(b: &mut Bridge, id: u8, error: u8, data: &[u8], now_ms: u32) {
+    let mut out = [0u8; 64];
+    let mut scratch = [0u8; 32];
+    let n = encode_status(&mut out, id, error, data, &mut scratch).expect("status");
+    for &x in &out[..n] {
+        b.servo_byte(x, now_ms);
+    }
+}
+
+/// The telemetry frame due at `now_ms`.
+fn telemetry_at(b: &mut Bridge, now_ms: u32) -> Telemetry {
+    let mut out = [0u8; MAX_FRAME];
+    let n = b.host_frame(now_ms, &mut out).expect("telemetry due");
+    let mut rx = Receiver::<ToHost>::new();
+    match out[..n]
+        .iter()
+        .find_map(|&x| rx.push(x))
+        .expect("a frame")
+        .1
+    {
+        ToHost::Telemetry(t) => t,
+        other => panic!("telemetry, got {other:?}"),
+    }
+}
+
+#[test]
+fn start_clears_then_arms_the_bus_watchdog_before_goals_and_torque() {
+    let (mut b, _) = running();
+    let p = cycle(&mut b, 1010);
+    let writes: Vec<(u16, u8)> = p
+        .iter()
+        .filter(|(i, _)| *i == ins::SYNC_WRITE)
+        .map(|(_, q)| (u16::from_le_bytes([q[0], q[1]]), q[5]))
+        .collect();
+    // 98 Bus Watchdog: 0 (clears a fired one), then 100 ms / 20; goals := present; torque on;
+    // then the cycle's shaped goals.
+    assert_eq!(
+        writes[..4],
+        [(98, 0), (98, 5), (116, 0x00), (64, 1)],
+        "{writes:?}"
+    );
+    assert_eq!(writes[4].0, 116);
+    // Only at start.
+    assert!(
+        reads(&cycle(&mut b, 1020)).len() == 1,
+        "one Sync Read per cycle"
+    );
+}
+
+#[test]
+fn a_servo_that_stops_answering_makes_the_head_ease_out_naming_it() {
+    let (mut b, mut h) = running();
+    for k in 0..20 {
+        fed(&mut b, &mut h, 1010 + 10 * k);
+    }
+    assert_eq!(b.state(), State::Running);
+    // Roll (ID 3) vanishes: pitch and yaw still answer.
+    for k in 20..24u32 {
+        let now = 1010 + 10 * k;
+        let msg = ToBridge::Setpoint {
+            t_ms: now,
+            deg: [0.0; 3],
+            speech: true,
+        };
+        h.send(&mut b, msg, now);
+        cycle(&mut b, now);
+        if b.state() == State::Running {
+            reply(&mut b, 2, 0, &2048i32.to_le_bytes(), now + 1);
+            reply(&mut b, 1, 0, &2048i32.to_le_bytes(), now + 1);
+        }
+    }
+    // At neutral already, so the ease-out ends at once and the bridge goes limp.
+    assert_eq!(
+        b.state(),
+        State::Limp(Reason::ServoSilent { joint: 2 }),
+        "three Sync Reads unanswered, then the fault"
+    );
+}
+
+#[test]
+fn slow_reads_bring_current_and_temperature_and_an_alert_brings_the_hardware_error() {
+    let (mut b, mut h) = running();
+    let mut health = None;
+    for k in 0..12u32 {
+        let now = 1010 + 10 * k;
+        let msg = ToBridge::Setpoint {
+            t_ms: now,
+            deg: [0.0; 3],
+            speech: true,
+        };
+        h.send(&mut b, msg, now);
+        let p = cycle(&mut b, now);
+        let r = reads(&p);
+        assert_eq!(r.len(), 1);
+        if r[0] == (126, 21) {
+            health = Some(now);
+            // Current −7, position 2100 (6 bytes in), temperature 41 °C (last byte).
+            for id in [2u8, 1, 3] {
+                let mut d = [0u8; 21];
+                d[..2].copy_from_slice(&(-7i16).to_le_bytes());
+                d[6..10].copy_from_slice(&2100i32.to_le_bytes());
+                d[20] = 41 + id;
+                reply(&mut b, id, 0, &d, now + 1);
+            }
+        } else {
+            assert_eq!(r[0], (132, 4));
+            answer(&mut b, [2048; 3], 0, now + 1);
+        }
+    }
+    let at = health.expect("a slow read within 10 cycles");
+    let t = telemetry_at(&mut b, at + 2);
+    assert_eq!(t.temperature_c, [43, 42, 44]);
+    assert_eq!(t.current_raw, [-7; 3]);
+    // Yaw's reply raises the alert bit: the head eases out and the next read asks why.
+    let now = 1200;
+    fed(&mut b, &mut h, 1190);
+    cycle(&mut b, now);
+    reply(&mut b, 2, 0, &2048i32.to_le_bytes(), now + 1);
+    reply(&mut b, 1, 0x80, &2048i32.to_le_bytes(), now + 1);
+    assert_eq!(b.state(), State::EasingOut(Reason::ServoAlert { joint: 1 }));
+    let p = cycle(&mut b, now + 10);
+    assert_eq!(reads(&p), [(70, 1)]);
+    reply(&mut b, 1, 0x80, &[0x20], now + 11);
+    assert_eq!(telemetry_at(&mut b, now + 12).hardware_error, [0, 0x20, 0]);
+}
+
+#[test]
+fn setpoints_pace_the_cycles_and_its_own_clock_takes_over_when_they_stop() {
+    let (mut b, mut h) = running();
+    let setpoint = |h: &mut Host, b: &mut Bridge, now| {
+        h.send(
+            b,
+            ToBridge::Setpoint {
+                t_ms: now,
+                deg: [1.0; 3],
+                speech: true,
+            },
+            now,
+        )
+    };
+    cycle(&mut b, 1000);
+    // A setpoint 3 ms after a cycle waits for half a period; one 5 ms after goes out at once.
+    setpoint(&mut h, &mut b, 1003);
+    assert!(!b.due(1004));
+    assert!(b.due(1005));
+    cycle(&mut b, 1005);
+    // While the host paces, a late setpoint is waited for up to half a period more.
+    setpoint(&mut h, &mut b, 1015);
+    cycle(&mut b, 1015);
+    assert!(!b.due(1025) && !b.due(1029));
+    assert!(b.due(1030));
+    cycle(&mut b, 1030);
+    // The host gone for over two periods: the bridge's own period.
+    assert!(!b.due(1039));
+    assert!(b.due(1040));
 }
 
 #[test]
@@ -315,11 +511,18 @@ mod runner {
 
     type Log = Rc<RefCell<Vec<Event>>>;
 
-    /// A UART: bytes to receive, bytes sent; servo writes are logged.
+    /// A UART: bytes to receive, bytes sent; servo writes are logged; a transmitter that is
+    /// not ready takes nothing.
     struct Port {
         rx: VecDeque<u8>,
         tx: Vec<u8>,
         log: Option<Log>,
+        tx_ready: bool,
+    }
+    impl embedded_io::WriteReady for Port {
+        fn write_ready(&mut self) -> Result<bool, Self::Error> {
+            Ok(self.tx_ready)
+        }
     }
 
     impl embedded_io::ErrorType for Port {
@@ -375,6 +578,7 @@ mod runner {
             rx: VecDeque::new(),
             tx: Vec::new(),
             log,
+            tx_ready: true,
         }
     }
 
@@ -438,5 +642,54 @@ mod runner {
         r.poll(10);
         assert!(log.borrow().len() > events.len());
         assert_eq!(r.errors, crate::board::PortErrors::default());
+    }
+
+    #[test]
+    fn a_host_that_stops_reading_never_holds_up_the_servos() {
+        let mut r = Runner::new(Board {
+            host: port(None),
+            servos: port(None),
+            direction: NoPin,
+        });
+        let mut out = [0u8; MAX_FRAME];
+        let n = encode(1, &ToBridge::Config(config()), &mut out).expect("encode");
+        r.board.host.rx.extend(&out[..n]);
+        r.board.host.tx_ready = false;
+        for k in 0..100u32 {
+            r.poll(10 * k);
+        }
+        assert!(
+            r.board.host.tx.is_empty(),
+            "nothing forced onto a stalled link"
+        );
+        let mut p = Parser::new();
+        let reads = r
+            .board
+            .servos
+            .tx
+            .iter()
+            .filter_map(|&b| p.feed(b).ok().flatten())
+            .filter(|f| f.instruction == ins::SYNC_READ)
+            .count();
+        assert_eq!(reads, 100, "a cycle every period all the same");
+        // The link drains again: whole frames come, the first one whole.
+        r.board.host.tx_ready = true;
+        r.poll(1000);
+        let mut rx = Receiver::<ToHost>::new();
+        let frames = r.board.host.tx.iter().filter_map(|&b| rx.push(b)).count();
+        assert_eq!((frames, rx.dropped.damaged), (1, 0));
+    }
+
+    struct NoPin;
+    impl embedded_hal::digital::ErrorType for NoPin {
+        type Error = core::convert::Infallible;
+    }
+    impl embedded_hal::digital::OutputPin for NoPin {
+        fn set_low(&mut self) -> Result<(), Self::Error> {
+            Ok(())
+        }
+        fn set_high(&mut self) -> Result<(), Self::Error> {
+            Ok(())
+        }
     }
 }

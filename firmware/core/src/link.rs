@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 /// The link's protocol version, exchanged in [`ToBridge::Hello`] / [`ToHost::Hello`].
 pub const VERSION: u16 = 1;
 
-/// The largest message, bytes of `postcard` encoding ([`ToBridge::Config`] is the largest).
-pub const MAX_MESSAGE: usize = 192;
+/// The largest message, bytes of `postcard` encoding ([`ToHost::Status`] is the largest).
+pub const MAX_MESSAGE: usize = 256;
 
 /// Tag + sequence number + message + CRC.
 const MAX_RAW: usize = 3 + MAX_MESSAGE + 4;
@@ -48,6 +48,8 @@ pub enum ToBridge {
         t_ms: u32,
         /// Head angles, degrees.
         deg: [f32; 3],
+        /// Whether the speaker is talking (the shaper's idle sway comes in silence).
+        speech: bool,
     },
     /// Torque on, follow the setpoints.
     Start,
@@ -59,6 +61,8 @@ pub enum ToBridge {
     /// start without them. (Variants are only ever added at the end: their index is on the
     /// wire.)
     Config(Config),
+    /// Asks for a [`ToHost::Status`].
+    Status,
 }
 
 /// What the bridge needs of `robot.toml`.
@@ -73,6 +77,9 @@ pub struct Config {
     pub telemetry_hz: u16,
     /// After easing out on a host or servo fault: hold (false) or torque off (true).
     pub torque_off_on_fault: bool,
+    /// The servos' own Bus Watchdog, ms (0 = off; 20..=2540): if the bridge itself goes
+    /// silent on the servo bus this long, each servo stops where it is.
+    pub bus_watchdog_ms: u16,
 }
 
 impl Message for ToBridge {
@@ -89,10 +96,41 @@ pub enum ToHost {
     },
     /// The servos' state, at a fixed rate.
     Telemetry(Telemetry),
+    /// The answer to [`ToBridge::Status`].
+    Status(Status),
+}
+
+/// What the bridge holds: its settings and its latest telemetry.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Status {
+    /// The link version.
+    pub version: u16,
+    /// The settings it runs on (None until the host sent them).
+    pub config: Option<Config>,
+    /// Its state and counters now.
+    pub telemetry: Telemetry,
 }
 
 impl Message for ToHost {
     const TAG: u8 = 0x4B;
+}
+
+/// Where the bridge is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Mode {
+    /// No configuration yet: nothing moves.
+    #[default]
+    Unconfigured,
+    /// Configured, torque off, waiting for Start.
+    Ready,
+    /// Following the host's setpoints.
+    Running,
+    /// Easing to neutral.
+    EasingOut,
+    /// Holding neutral, torque on.
+    Holding,
+    /// Torque off.
+    Limp,
 }
 
 /// What the bridge reports at its telemetry rate.
@@ -100,7 +138,13 @@ impl Message for ToHost {
 pub struct Telemetry {
     /// Bridge time, milliseconds.
     pub t_ms: u32,
-    /// Present angles (pitch, yaw, roll), degrees.
+    /// Where the bridge is.
+    pub mode: Mode,
+    /// The last goal the bridge sent each joint, degrees (NaN before the first).
+    pub goal_deg: [f32; 3],
+    /// Control cycles run since the last Start (each one Sync Write of goals while moving).
+    pub cycles: u32,
+    /// Present angles (pitch, yaw, roll), degrees (NaN until read).
     pub present_deg: [f32; 3],
     /// Present Temperature, °C.
     pub temperature_c: [u8; 3],
@@ -110,6 +154,8 @@ pub struct Telemetry {
     pub hardware_error: [u8; 3],
     /// Whether the bridge's host watchdog has fired (the host went silent).
     pub watchdog_fired: bool,
+    /// Damaged packets read off the servo bus.
+    pub bus_damaged: u32,
     /// Why the head eased out, since it last started (None while it follows the host).
     pub eased_out: Option<Reason>,
     /// Frames from the host the bridge dropped, by why.
@@ -132,6 +178,11 @@ pub enum Reason {
     },
     /// A servo's reply carried the alert bit (a hardware error).
     ServoAlert {
+        /// Which joint.
+        joint: u8,
+    },
+    /// A servo stopped answering the Sync Read of present positions.
+    ServoSilent {
         /// Which joint.
         joint: u8,
     },
@@ -356,23 +407,29 @@ mod tests {
             host_watchdog_ms: 200,
             telemetry_hz: 50,
             torque_off_on_fault: true,
+            bus_watchdog_ms: 100,
         }
     }
 
     fn telemetry() -> ToHost {
         ToHost::Telemetry(Telemetry {
             t_ms: u32::MAX,
+            mode: Mode::EasingOut,
+            goal_deg: [1.0, -0.5, -3.5],
+            cycles: u32::MAX,
             present_deg: [-25.0, 60.0, f32::MIN_POSITIVE],
             temperature_c: [30, 85, 255],
             current_raw: [i16::MIN, 0, i16::MAX],
             hardware_error: [0, 0x20, 0xFF],
             watchdog_fired: true,
+            bus_damaged: u32::MAX,
             eased_out: Some(Reason::ServoRefused { joint: 2, code: 7 }),
             dropped: Dropped {
+                // Every counter at its longest varint: the largest telemetry there is.
                 damaged: u32::MAX,
-                too_long: 1,
-                malformed: 2,
-                stale: 3,
+                too_long: u32::MAX - 1,
+                malformed: u32::MAX - 2,
+                stale: u32::MAX - 3,
             },
         })
     }
@@ -385,11 +442,13 @@ mod tests {
             ToBridge::Setpoint {
                 t_ms: 123_456,
                 deg: [1.5, -60.0, 0.0],
+                speech: true,
             },
             ToBridge::Config(config()),
             ToBridge::Start,
             ToBridge::Stop,
             ToBridge::TorqueOff,
+            ToBridge::Status,
         ];
         for (k, m) in msgs.iter().enumerate() {
             let f = frame(k as u16, m);
@@ -399,7 +458,21 @@ mod tests {
         }
         let mut up = Receiver::<ToHost>::new();
         assert_eq!(feed(&mut up, &frame(7, &telemetry())), [(7, telemetry())]);
+        let ToHost::Telemetry(t) = telemetry() else {
+            unreachable!()
+        };
+        let status = ToHost::Status(Status {
+            version: VERSION,
+            config: Some(config()),
+            telemetry: t,
+        });
+        assert!(
+            frame(8, &status).len() <= MAX_FRAME,
+            "the largest message fits"
+        );
+        assert_eq!(feed(&mut up, &frame(8, &status)), [(8, status)]);
         assert_eq!(rx.dropped, Dropped::default());
+        assert_eq!(up.dropped, Dropped::default());
     }
 
     #[test]
@@ -433,6 +506,7 @@ mod tests {
         let at = |t_ms| ToBridge::Setpoint {
             t_ms,
             deg: [0.0; 3],
+            speech: false,
         };
         let mut bytes = Vec::new();
         for seq in [10u16, 11, 11, 13, 12, 14] {
@@ -481,7 +555,8 @@ mod tests {
                 ToBridge::Start,
                 ToBridge::Setpoint {
                     t_ms: 10,
-                    deg: [1.5, -20.0, 0.0]
+                    deg: [1.5, -20.0, 0.0],
+                    speech: true,
                 },
             ]
         );
@@ -508,7 +583,7 @@ mod tests {
             let mut want = Vec::new();
             let mut last: Option<u16> = None;
             for s in seqs {
-                bytes.extend(frame(s, &ToBridge::Setpoint { t_ms: u32::from(s), deg: [f32::from(s); 3] }));
+                bytes.extend(frame(s, &ToBridge::Setpoint { t_ms: u32::from(s), deg: [f32::from(s); 3], speech: s % 2 == 0 }));
                 if last.is_none_or(|l| newer(s, l)) {
                     want.push(s);
                     last = Some(s);

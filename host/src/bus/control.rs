@@ -276,7 +276,11 @@ fn joint_of(servos: &Servos, e: &BusError) -> Option<usize> {
         | BusError::Protocol { id, .. }
         | BusError::WrongModel { id, .. }
         | BusError::NotConfigured { id, .. } => *id,
-        BusError::Open { .. } | BusError::PortGone(_) => return None,
+        BusError::Open { .. }
+        | BusError::PortGone(_)
+        | BusError::BridgeSilent { .. }
+        | BusError::BridgeVersion(_)
+        | BusError::Bridge { .. } => return None,
     };
     servos.joints().iter().position(|j| j.id == id)
 }

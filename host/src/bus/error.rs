@@ -86,6 +86,26 @@ pub enum BusError {
         /// Which setting, its value and what robot.toml needs.
         detail: String,
     },
+    /// The safety bridge did not answer Hello.
+    #[error(
+        "{port}: no safety bridge answered within {waited_ms} ms (robot.toml's bus.link is \
+         \"bridge\"): is the firmware running on that port (`nod sim --bridge` prints its port)?"
+    )]
+    BridgeSilent {
+        /// The link's port.
+        port: String,
+        /// How long nod waited.
+        waited_ms: u64,
+    },
+    /// The bridge speaks another link version.
+    #[error("{0}")]
+    BridgeVersion(nod_core::link::VersionMismatch),
+    /// The bridge did not do what it was asked, or eased the head out by itself.
+    #[error("safety bridge: {detail}")]
+    Bridge {
+        /// What happened.
+        detail: String,
+    },
     /// The serial port failed (unplugged adapter, closed pty).
     #[error("the serial port went away: {0}")]
     PortGone(std::io::Error),

@@ -1,12 +1,16 @@
 //! Which robot a command drives and opening its bus: a serial port (`--port`, else
 //! robot.toml's; `auto` = discovery), or an in-process simulated head on a pty (`--sim`, or no
-//! robot configured and no port given). A port the user names is always the real bus.
+//! robot configured and no port given). A port the user names is always the real bus, or the
+//! safety bridge's link when robot.toml's `bus.link` is `"bridge"`.
 
-use anyhow::Result;
+use anyhow::{Result, bail};
+use nod::bus::bridge::Bridge;
+use nod::bus::control::{Clock, Plan, RunError, Summary, Targets};
 use nod::bus::port;
 use nod::bus::servos::Servos;
-use nod::robot::Robot;
+use nod::robot::{Link, Robot};
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 /// The in-process simulated head serving a bus.
@@ -94,9 +98,79 @@ impl Connection {
     }
 }
 
+/// The head a run drives: its servos' bus, or a safety bridge in front of them.
+pub enum Head {
+    /// nod is the bus master (a U2D2, or the simulated head).
+    Direct(Connection),
+    /// The bridge is.
+    Bridge(Bridge),
+}
+
+impl Head {
+    /// The port's path.
+    pub fn path(&self) -> &str {
+        match self {
+            Head::Direct(c) => &c.path,
+            Head::Bridge(b) => b.path(),
+        }
+    }
+
+    /// Runs `plan` with targets from `targets` on this head.
+    pub fn run_with(
+        &mut self,
+        plan: &Plan<'_>,
+        targets: &mut dyn Targets,
+        clock: &mut impl Clock,
+        stop: &AtomicBool,
+    ) -> Result<Summary, RunError> {
+        match self {
+            Head::Direct(c) => {
+                nod::bus::control::run_with(&mut c.servos, plan, targets, clock, stop)
+            }
+            Head::Bridge(b) => nod::bus::bridged::run_with(b, plan, targets, clock, stop),
+        }
+    }
+}
+
+/// Opens the head at `dest`: through the safety bridge when robot.toml's `bus.link` says so
+/// and a port is the destination (the simulated head is always driven directly), else as
+/// [`connect`] does, then checks the servos are set up as robot.toml says.
+pub fn open_head(robot: &Robot, dest: &Destination, lockstep: bool) -> Result<Head> {
+    match (dest, robot.bus.link) {
+        (Destination::Port(p), Link::Bridge) => {
+            Ok(Head::Bridge(Bridge::open(p, robot.bus.baud_rate)?))
+        }
+        (Destination::Sim, Link::Bridge) => {
+            eprintln!(
+                "nod: --sim drives the simulated head directly, not through robot.toml's bridge                  (`nod sim --bridge` puts the firmware in between)"
+            );
+            open_direct(robot, dest, lockstep)
+        }
+        _ => open_direct(robot, dest, lockstep),
+    }
+}
+
+fn open_direct(robot: &Robot, dest: &Destination, lockstep: bool) -> Result<Head> {
+    let mut c = connect_any(robot, dest, lockstep)?;
+    c.servos.check_ready()?;
+    Ok(Head::Direct(c))
+}
+
 /// Opens the bus at `dest` for `robot`; a simulated head runs in lockstep (one control period
-/// per goal packet) when `lockstep`, else in real time.
+/// per goal packet) when `lockstep`, else in real time. Refused for a bridge's link: the
+/// commands that use this talk to the servos themselves.
 pub fn connect(robot: &Robot, dest: &Destination, lockstep: bool) -> Result<Connection> {
+    if robot.bus.link == Link::Bridge && matches!(dest, Destination::Port(_)) {
+        bail!(
+            "robot.toml's bus.link is \"bridge\": this command talks to the servos themselves, \
+             which the bridge masters; connect their bus directly (bus.link = \"direct\" and \
+             the U2D2's port), or use --sim"
+        );
+    }
+    connect_any(robot, dest, lockstep)
+}
+
+fn connect_any(robot: &Robot, dest: &Destination, lockstep: bool) -> Result<Connection> {
     match dest {
         #[cfg(feature = "sim")]
         Destination::Sim => {

@@ -1,11 +1,19 @@
 //! `nod jog JOINT (--to DEG | --step DEG) [--robot] [--port P] [--sim]`: moves one joint,
 //! within its limits and speeds, and prints where it is — for finding each joint's zero,
-//! direction and limits. The other joints hold where they are; torque stays on.
+//! direction and limits. The other joints hold where they are; torque stays on. Through a
+//! safety bridge the joint is held while nod runs, then eased to neutral: a bridge never
+//! leaves a head posed by a host that went away.
 
-use super::connect::{Target, connect};
+use super::connect::{Destination, Target, connect};
 use anyhow::{Result, bail};
+use nod::bus::bridge::Bridge;
+use nod::bus::bridged;
+use nod::bus::control::Plan;
+use nod::motion::Trajectory;
+use nod::robot::{Link, Robot};
 use nod_core::Axis;
-use nod_core::shaper::{Idle, Shaper};
+use nod_core::link::{Mode, ToBridge};
+use nod_core::shaper::{self, Idle, Shaper};
 use nod_core::units::Degrees;
 use std::time::{Duration, Instant};
 
@@ -41,37 +49,17 @@ pub fn run(args: &Args) -> Result<()> {
         bail!("unknown joint `{}`: pitch, yaw or roll", args.joint);
     };
     let i = axis as usize;
+    if let (Destination::Port(p), Link::Bridge) = (&dest, robot.bus.link) {
+        return jog_bridged(args, &robot, p, i);
+    }
     // A simulated head runs in lockstep: each goal packet is one control period.
     let mut c = connect(&robot, &dest, true)?;
     c.servos.check_ready()?;
     let (present, _) = c.servos.present()?;
     let joints = robot.shaper.joints;
     let here: [Degrees; 3] = std::array::from_fn(|k| joints[k].to_degrees(present[k]));
-    let wanted = match (args.to, args.step) {
-        (Some(to), _) => to,
-        (None, Some(step)) => here[i].0 + step,
-        (None, None) => here[i].0,
-    };
-    let target = joints[i].clamp(Degrees(wanted));
-    if target.0 != wanted {
-        eprintln!(
-            "nod jog: {wanted:.1}° is outside {}'s limits {:.1}..{:.1}° (less load_margin_deg); going to {:.1}°",
-            axis.name(),
-            joints[i].min.0,
-            joints[i].max.0,
-            target.0
-        );
-    }
-    // The shaper without smoothing or idle motion, easing in from the present pose: the same
-    // limits as speech, no jump.
-    let mut cfg = robot.shaper;
-    cfg.idle = Idle {
-        enabled: false,
-        ..cfg.idle
-    };
-    cfg.smoothing_s = 0.0;
-    cfg.gain = [1.0; 3];
-    cfg.neutral = [Degrees(0.0); 3];
+    let target = target_of(args, &robot, i, here[i]);
+    let cfg = jog_config(&robot);
     let mut shaper = Shaper::new(cfg);
     let dt = f64::from(shaper.dt());
     c.servos.write_goals(present, [true; 3])?;
@@ -96,23 +84,129 @@ pub fn run(args: &Args) -> Result<()> {
         }
     }
     // Let the servo settle, then report where it is.
-    let settle = Duration::from_millis(300);
-    c.settle(settle);
+    c.settle(SETTLE);
     let (now, _) = c.servos.present()?;
-    let at = joints[i].to_degrees(now[i]);
+    report(
+        &robot,
+        i,
+        joints[i].to_degrees(now[i]),
+        Some(now[i].0),
+        target,
+    );
+    Ok(())
+}
+
+/// How long the servo settles before its position is reported.
+const SETTLE: Duration = Duration::from_millis(300);
+
+/// Where the joint is asked to go from `here`, within its limits (saying so when clamped).
+fn target_of(args: &Args, robot: &Robot, i: usize, here: Degrees) -> Degrees {
+    let joints = robot.shaper.joints;
+    let axis = Axis::ALL[i];
+    let wanted = match (args.to, args.step) {
+        (Some(to), _) => to,
+        (None, Some(step)) => here.0 + step,
+        (None, None) => here.0,
+    };
+    let target = joints[i].clamp(Degrees(wanted));
+    if target.0 != wanted {
+        eprintln!(
+            "nod jog: {wanted:.1}° is outside {}'s limits {:.1}..{:.1}° (less load_margin_deg); going to {:.1}°",
+            axis.name(),
+            joints[i].min.0,
+            joints[i].max.0,
+            target.0
+        );
+    }
+    target
+}
+
+/// The shaper without smoothing or idle motion, easing in from the present pose: the same
+/// limits as speech, no jump.
+fn jog_config(robot: &Robot) -> shaper::Config {
+    let mut cfg = robot.shaper;
+    cfg.idle = Idle {
+        enabled: false,
+        ..cfg.idle
+    };
+    cfg.smoothing_s = 0.0;
+    cfg.gain = [1.0; 3];
+    cfg.neutral = [Degrees(0.0); 3];
+    cfg
+}
+
+/// Prints where joint `i` is (and its ticks, when read directly), and how far past its limit.
+fn report(robot: &Robot, i: usize, at: Degrees, ticks: Option<i32>, target: Degrees) {
+    let axis = Axis::ALL[i];
     let limits = robot
         .limits
         .map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0)));
     let mut past = [0.0; 3];
     past[i] = nod::bus::control::past_limit(f64::from(at.0), limits[i]);
     super::speak::report_past_limits("nod jog", past);
+    let ticks = ticks.map_or(String::new(), |t| format!(" = {t} ticks"));
     println!(
-        "{} (ID {}): present {:.2}° = {} ticks (commanded {:.2}°)",
+        "{} (ID {}): present {:.2}°{ticks} (commanded {:.2}°)",
         axis.name(),
-        joints[i].id,
+        robot.shaper.joints[i].id,
         at.0,
-        now[i].0,
         target.0
     );
+}
+
+/// The jog through a safety bridge: the bridge shapes and sends the goals; nod sends the
+/// target each period (which keeps the bridge's watchdog fed) until the joint is there and
+/// settled, reports, then asks the bridge to ease to neutral.
+fn jog_bridged(args: &Args, robot: &Robot, port: &str, i: usize) -> Result<()> {
+    let mut link = Bridge::open(port, robot.bus.baud_rate)?;
+    let plan_cfg = jog_config(robot);
+    let empty = Trajectory::default();
+    let plan = Plan {
+        shaper: plan_cfg,
+        ..Plan::for_robot(robot, &empty)
+    };
+    let ready = link.configure(bridged::config(&plan))?;
+    let here = ready.present_deg.map(Degrees);
+    let target = target_of(args, robot, i, here[i]);
+    let mut goal = here;
+    goal[i] = target;
+    link.send(&ToBridge::Start)?;
+    link.wait_for(Duration::from_millis(500), "the bridge started", |t| {
+        t.mode == Mode::Running
+    })?;
+    let period = Duration::from_secs_f64(1.0 / f64::from(plan_cfg.control_rate_hz));
+    let limit = Duration::from_secs_f64(f64::from(plan_cfg.ease_s) + 10.0);
+    let start = Instant::now();
+    let mut arrived: Option<Instant> = None;
+    let mut k = 0u32;
+    while arrived.is_none_or(|at| at.elapsed() < SETTLE) && start.elapsed() < limit {
+        k += 1;
+        link.send(&ToBridge::Setpoint {
+            t_ms: k * period.as_millis() as u32,
+            deg: goal.map(|d| d.0),
+            speech: true,
+        })?;
+        if let Some(t) = link.poll()? {
+            if let Some(r) = t.eased_out {
+                let (e, _) = bridged::fault(&plan, r, &t);
+                bail!("{e} (the bridge eased the head to neutral)");
+            }
+            if arrived.is_none() && (t.goal_deg[i] - target.0).abs() < 0.05 {
+                arrived = Some(Instant::now());
+            }
+        }
+        std::thread::sleep((start + period * k).saturating_duration_since(Instant::now()));
+    }
+    let at = link.latest().map_or(f32::NAN, |t| t.present_deg[i]);
+    report(robot, i, Degrees(at), None, target);
+    link.send(&ToBridge::Stop)?;
+    eprintln!(
+        "nod jog: through the bridge, the head eases back to neutral when nod lets go (a bridge          holds no pose for a host that went away)"
+    );
+    link.wait_for(
+        Duration::from_secs_f64(f64::from(plan_cfg.ease_s) * 2.0 + 2.0),
+        "eased to neutral",
+        |t| matches!(t.mode, Mode::Holding | Mode::Limp),
+    )?;
     Ok(())
 }

@@ -3,10 +3,10 @@
 //! features allow. `--stdin` / `--input` take raw signed 16-bit little-endian mono PCM, so a
 //! robot's text-to-speech can play its audio and pipe the same samples to nod.
 
-use super::connect::{Target, connect};
+use super::connect::{Head, Target, open_head};
 use anyhow::{Context, Result, bail};
 use nod::audio::capture::{from_reader, microphone};
-use nod::bus::control::{Plan, WallClock, run_with};
+use nod::bus::control::{Plan, WallClock};
 use nod::hmm::stream::{DEFAULT_LAG_FRAMES, MAX_LAG_FRAMES};
 use nod::live::LiveTargets;
 use nod::model::Predictor;
@@ -65,8 +65,7 @@ pub fn run(args: &Args) -> Result<()> {
     if !(8_000..=192_000).contains(&args.rate) {
         bail!("--rate must be 8000..=192000 Hz, not {}", args.rate);
     }
-    let mut c = connect(&robot, &dest, false)?;
-    c.servos.check_ready()?;
+    let mut head = open_head(&robot, &dest, false)?;
     let source = if args.stdin {
         from_reader(std::io::stdin(), args.rate)
     } else if let Some(p) = &args.input {
@@ -98,10 +97,9 @@ pub fn run(args: &Args) -> Result<()> {
         } else {
             "the microphone".to_string()
         },
-        if c.sim.is_some() {
-            "the simulated head"
-        } else {
-            c.path.as_str()
+        match &head {
+            Head::Direct(c) if c.sim.is_some() => "the simulated head",
+            h => h.path(),
         },
         model.features().lookahead_frames(),
         match live.lag_frames() {
@@ -109,13 +107,7 @@ pub fn run(args: &Args) -> Result<()> {
             lag => format!(", then {lag} frames of {} decoder lag", model.kind()),
         }
     );
-    let result = run_with(
-        &mut c.servos,
-        &plan,
-        &mut live,
-        &mut WallClock::start(),
-        &stop,
-    );
+    let result = head.run_with(&plan, &mut live, &mut WallClock::start(), &stop);
     let mut hops = live.stats.hop_s.clone();
     hops.sort_by(f64::total_cmp);
     let median_us = hops.get(hops.len() / 2).map_or(0.0, |h| h * 1e6);

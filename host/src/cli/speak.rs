@@ -2,12 +2,12 @@
 //! head out. Features → network → shaper → bus, on the simulated head when no robot is
 //! configured (or with `--sim`), on the robot's servos otherwise.
 
-use super::connect::{Destination, Target, connect};
+use super::connect::{Destination, Target, open_head};
 use anyhow::{Context, Result, bail};
 use nod::audio::WavReader;
 use nod::audio::clock::PlaybackClock;
 use nod::audio::playback::Playback;
-use nod::bus::control::{Clock, Plan, RunError, StepClock, Summary, WallClock, run};
+use nod::bus::control::{Clock, Plan, RunError, StepClock, Summary, WallClock};
 use nod_core::Axis;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -206,17 +206,12 @@ pub fn run_cmd(args: &Args) -> Result<()> {
         .context("installing the Ctrl-C handler")?;
 
     if !use_sim {
-        let mut c = connect(&robot, &dest, false)?;
-        c.servos.check_ready()?;
+        let mut head = open_head(&robot, &dest, false)?;
         let audio = start_audio(args, &input, &mut plan)?;
-        let result = run(
-            &mut c.servos,
-            &plan,
-            &mut clock(args, audio.as_ref()),
-            &stop,
-        );
+        let mut targets = plan.trajectory;
+        let result = head.run_with(&plan, &mut targets, &mut clock(args, audio.as_ref()), &stop);
         report_audio(audio.as_ref());
-        return finish(result, Some(period_s), &c.path);
+        return finish(result, Some(period_s), head.path());
     }
 
     run_simulated(args, &robot, &input, &mut plan, &stop, period_s)

@@ -44,6 +44,10 @@ impl Uart {
         u
     }
 
+    fn tx_full(&self) -> bool {
+        self.read_reg(Self::STATE) & Self::TX_FULL != 0
+    }
+
     fn ready(&self) -> bool {
         self.read_reg(Self::STATE) & Self::RX_FULL != 0
     }
@@ -75,17 +79,30 @@ impl embedded_io::Read for Uart {
     }
 }
 
+impl embedded_io::WriteReady for Uart {
+    fn write_ready(&mut self) -> Result<bool, Infallible> {
+        Ok(!self.tx_full())
+    }
+}
+
 impl embedded_io::Write for Uart {
+    /// Blocks for room for the first byte, as `embedded-io` asks; writes on while there is
+    /// room.
     fn write(&mut self, buf: &[u8]) -> Result<usize, Infallible> {
+        let mut n = 0;
         for &b in buf {
-            while self.read_reg(Self::STATE) & Self::TX_FULL != 0 {}
+            if n > 0 && self.tx_full() {
+                break;
+            }
+            while self.tx_full() {}
             self.write_reg(Self::DATA, u32::from(b));
+            n += 1;
         }
-        Ok(buf.len())
+        Ok(n)
     }
 
     fn flush(&mut self) -> Result<(), Infallible> {
-        while self.read_reg(Self::STATE) & Self::TX_FULL != 0 {}
+        while self.tx_full() {}
         Ok(())
     }
 }
