@@ -38,6 +38,12 @@ use servos::{Packet, Read, Replies, Reply};
 /// A servo that misses this many Sync Reads in a row while the head moves is a fault.
 const SILENT_CYCLES: u8 = 3;
 
+/// How long the replies to a Sync Read may take before the servos still owing one are
+/// counted as having missed it, ms. The bus is half duplex: nothing is sent while replies are
+/// owed and coming, so a cycle waits up to this long for them (a real bus at 1 Mbps answers
+/// three reads in well under 1 ms; QEMU passes bytes one at a time, far slower).
+const REPLY_TIMEOUT_MS: u32 = 8;
+
 /// The slow-rate read (current and temperature) comes every this many cycles.
 const HEALTH_EVERY: u32 = 10;
 
@@ -79,6 +85,8 @@ pub struct Bridge {
     goal: [f32; 3],
     present: [Option<Ticks>; 3],
     unanswered: [u8; 3],
+    owed: [bool; 3],
+    read_at_ms: u32,
     temperature_c: [u8; 3],
     current_raw: [i16; 3],
     hardware_error: [u8; 3],
@@ -117,6 +125,8 @@ impl Bridge {
             goal: [f32::NAN; 3],
             present: [None; 3],
             unanswered: [0; 3],
+            owed: [false; 3],
+            read_at_ms: 0,
             temperature_c: [0; 3],
             current_raw: [0; 3],
             hardware_error: [0; 3],
@@ -148,10 +158,16 @@ impl Bridge {
     /// while the host paces the cycles (half a period after the last cycle at the earliest),
     /// else a period after the last one (half a period more while the host paces, so a host a
     /// little late still sets the beat).
+    /// Never while the servos are still answering the last read (half duplex), for up to
+    /// [`REPLY_TIMEOUT_MS`].
     pub fn due(&self, now_ms: u32) -> bool {
         let Some(last) = self.last_cycle_ms else {
             return true;
         };
+        if self.owed.iter().any(|&o| o) && now_ms.wrapping_sub(self.read_at_ms) < REPLY_TIMEOUT_MS
+        {
+            return false;
+        }
         let since = now_ms.wrapping_sub(last);
         let p = self.period_ms();
         let paced = self.state == State::Running
@@ -275,6 +291,7 @@ impl Bridge {
             }) => {
                 self.present[joint] = Some(ticks);
                 self.unanswered[joint] = 0;
+                self.owed[joint] = false;
                 if let Some(h) = health {
                     self.current_raw[joint] = h.current_raw;
                     self.temperature_c[joint] = h.temperature_c;
@@ -287,9 +304,11 @@ impl Bridge {
             }
             Some(Reply::HardwareError { joint, status }) => {
                 self.unanswered[joint] = 0;
+                self.owed[joint] = false;
                 self.hardware_error[joint] = status;
             }
             Some(Reply::Refused { joint, code }) => {
+                self.owed[joint] = false;
                 let joint = joint as u8;
                 self.ease_out(now_ms, Why::ServoRefused { joint, code })
             }
@@ -305,6 +324,12 @@ impl Bridge {
         let (Some(c), Some(ids)) = (self.config, self.ids()) else {
             return;
         };
+        // The last read's replies that never came.
+        for (n, owed) in self.unanswered.iter_mut().zip(&mut self.owed) {
+            if core::mem::take(owed) {
+                *n = n.saturating_add(1);
+            }
+        }
         let silent = self
             .last_host_ms
             .is_none_or(|at| now_ms.wrapping_sub(at) > c.host_watchdog_ms);
@@ -345,9 +370,8 @@ impl Bridge {
             Read::Present
         };
         send(servos::read(ids, what).bytes());
-        for n in &mut self.unanswered {
-            *n = n.saturating_add(1);
-        }
+        self.owed = [true; 3];
+        self.read_at_ms = now_ms;
     }
 
     /// The next frame for the host at `now_ms`, if one is due: the answer to its Hello or

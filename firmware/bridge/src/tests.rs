@@ -431,21 +431,29 @@ fn setpoints_pace_the_cycles_and_its_own_clock_takes_over_when_they_stop() {
             now,
         )
     };
-    cycle(&mut b, 1000);
+    answered(&mut b, 1000);
     // A setpoint 3 ms after a cycle waits for half a period; one 5 ms after goes out at once.
     setpoint(&mut h, &mut b, 1003);
     assert!(!b.due(1004));
     assert!(b.due(1005));
-    cycle(&mut b, 1005);
+    answered(&mut b, 1005);
     // While the host paces, a late setpoint is waited for up to half a period more.
     setpoint(&mut h, &mut b, 1015);
-    cycle(&mut b, 1015);
+    answered(&mut b, 1015);
     assert!(!b.due(1025) && !b.due(1029));
     assert!(b.due(1030));
-    cycle(&mut b, 1030);
+    answered(&mut b, 1030);
     // The host gone for over two periods: the bridge's own period.
     assert!(!b.due(1039));
     assert!(b.due(1040));
+    // Half duplex: while the servos owe replies to the last read, nothing goes out, for up
+    // to 8 ms; then the cycle runs and counts them as missed.
+    cycle(&mut b, 1040);
+    setpoint(&mut h, &mut b, 1045);
+    assert!(!b.due(1046), "a setpoint, half a period gone, but replies owed");
+    reply(&mut b, 2, 0, &2048i32.to_le_bytes(), 1046);
+    assert!(!b.due(1047), "two replies still owed");
+    assert!(b.due(1048), "the replies' time is up");
 }
 
 #[test]

@@ -26,6 +26,12 @@ const MAX_RAW: usize = 3 + MAX_MESSAGE + 4;
 pub trait Message: Serialize + DeserializeOwned {
     /// The first byte of this direction's frames.
     const TAG: u8;
+    /// Whether this message opens a new session, whose sequence numbers start afresh (a host
+    /// that restarted counts from 1, which a receiver that heard a long session before would
+    /// otherwise drop as stale).
+    fn opens_session(&self) -> bool {
+        false
+    }
 }
 
 /// The largest frame on the wire: the COBS encoding of the above and its 0x00.
@@ -84,6 +90,9 @@ pub struct Config {
 
 impl Message for ToBridge {
     const TAG: u8 = 0xB1;
+    fn opens_session(&self) -> bool {
+        matches!(self, ToBridge::Hello { .. })
+    }
 }
 
 /// Bridge → host.
@@ -350,7 +359,7 @@ impl<T: Message> Receiver<T> {
             }
         };
         let seq = u16::from_le_bytes([body[1], body[2]]);
-        if self.last.is_some_and(|last| !newer(seq, last)) {
+        if !msg.opens_session() && self.last.is_some_and(|last| !newer(seq, last)) {
             self.dropped.stale += 1;
             return None;
         }
@@ -515,6 +524,19 @@ mod tests {
         let taken: Vec<u16> = feed(&mut rx, &bytes).iter().map(|(s, _)| *s).collect();
         assert_eq!(taken, [10, 11, 13, 14]);
         assert_eq!(rx.dropped.stale, 2);
+    }
+
+    #[test]
+    fn a_hello_opens_a_new_session_counted_afresh() {
+        let mut rx = Receiver::<ToBridge>::new();
+        let mut bytes = frame(900, &ToBridge::Stop);
+        // A new host: Hello from 1, then its frames.
+        bytes.extend(frame(1, &ToBridge::Hello { version: VERSION }));
+        bytes.extend(frame(2, &ToBridge::Start));
+        bytes.extend(frame(2, &ToBridge::Start));
+        let taken: Vec<u16> = feed(&mut rx, &bytes).iter().map(|(s, _)| *s).collect();
+        assert_eq!(taken, [900, 1, 2]);
+        assert_eq!(rx.dropped.stale, 1, "the duplicate");
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! Subcommands. Errors end here: printed with their causes, exit status 1.
 
+mod bridge;
 mod config;
 mod connect;
 mod eval;
@@ -12,6 +13,8 @@ mod listen;
 mod output;
 mod plot;
 mod predict;
+#[cfg(feature = "sim")]
+mod qemu;
 #[cfg(feature = "sim")]
 mod render;
 mod scan;
@@ -56,6 +59,9 @@ enum Command {
     Scan(scan::Args),
     /// Move one joint to an angle or by a step, and print where it is.
     Jog(jog::Args),
+    /// The safety bridge between nod and the servos (firmware/): its status.
+    #[command(subcommand)]
+    Bridge(bridge::Command),
     /// Serve the simulated head's Dynamixel bus on a pseudo-terminal (like a U2D2).
     #[cfg(feature = "sim")]
     Sim(sim::Args),
@@ -81,6 +87,7 @@ pub fn run() -> ExitCode {
         Command::Scan(args) => scan::run(&args),
         Command::Listen(args) => listen::run(&args),
         Command::Jog(args) => jog::run(&args),
+        Command::Bridge(cmd) => bridge::run(&cmd),
         #[cfg(feature = "sim")]
         Command::Render(args) => render::run(&args),
     };

@@ -1,6 +1,8 @@
 //! `nod sim [--robot robot.toml] [--lockstep-ms P] [--wire-timing] [--fault SPEC]…
-//! [--telemetry OUT.csv] [--duration S]`: serves the simulated head's bus on a pty and prints
-//! its path, for any Dynamixel client (nod itself, ROBOTIS's SDK) to open as a U2D2.
+//! [--telemetry OUT.csv] [--duration S] [--bridge [--firmware ELF]]`: serves the simulated
+//! head's bus on a pty and prints its path, for any Dynamixel client (nod itself, ROBOTIS's
+//! SDK) to open as a U2D2. With `--bridge`, the safety bridge's firmware runs in QEMU on that
+//! bus, and the path printed is the bridge's link: nod → link → firmware → bus → MuJoCo.
 
 use anyhow::{Context, Result};
 use nod::robot::{BAUD_RATES, Robot};
@@ -43,6 +45,13 @@ pub struct Args {
     /// Stop after this many seconds of wall time (default: until Ctrl-C).
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
+    /// Put the safety bridge's firmware (in QEMU) between the printed port and the simulated
+    /// bus: drive it with robot.toml's `bus.link = "bridge"` and that port.
+    #[arg(long, conflicts_with = "lockstep_ms")]
+    bridge: bool,
+    /// The bridge firmware's ELF (default: what `make firmware` builds).
+    #[arg(long, value_name = "ELF", requires = "bridge")]
+    firmware: Option<PathBuf>,
 }
 
 /// The simulated robot of `robot`: its servos mounted as configured, with the bus settings
@@ -100,10 +109,30 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let server = Server::start(world_for(&robot)?, options)?;
     let joints = robot.shaper.joints;
-    println!("{}", server.path().display());
+    let mut bridge = match args.bridge {
+        true => {
+            let elf = args
+                .firmware
+                .clone()
+                .unwrap_or_else(super::qemu::default_firmware);
+            let fw = super::qemu::Firmware::start(&elf, server.path())?;
+            eprintln!(
+                "nod sim: the safety bridge ({}) runs in QEMU on the simulated bus {}; its link \
+                 is the port below (robot.toml: bus.link = \"bridge\", bus.port = that path)",
+                elf.display(),
+                server.path().display()
+            );
+            Some(fw)
+        }
+        false => None,
+    };
+    match &bridge {
+        Some(fw) => println!("{}", fw.link()),
+        None => println!("{}", server.path().display()),
+    }
     std::io::stdout().flush()?;
     eprintln!(
-        "nod sim: 3 simulated servos (pitch ID {} {}, yaw ID {} {}, roll ID {} {}) at {} bps on the pty above; {}",
+        "nod sim: 3 simulated servos (pitch ID {} {}, yaw ID {} {}, roll ID {} {}) at {} bps on the {}; {}",
         joints[0].id,
         joints[0].model.name(),
         joints[1].id,
@@ -111,6 +140,11 @@ pub fn run(args: &Args) -> Result<()> {
         joints[2].id,
         joints[2].model.name(),
         robot.bus.baud_rate,
+        if bridge.is_some() {
+            "simulated bus"
+        } else {
+            "pty above"
+        },
         match args.duration {
             Some(s) => format!("stopping after {s} s"),
             None => "Ctrl-C to stop".into(),
@@ -123,12 +157,15 @@ pub fn run(args: &Args) -> Result<()> {
     let start = Instant::now();
     while !stop.load(Ordering::Relaxed)
         && server.is_running()
+        && bridge.as_mut().is_none_or(|(b, _)| b.is_running())
         && args
             .duration
             .is_none_or(|d| start.elapsed().as_secs_f64() < d)
     {
         std::thread::sleep(Duration::from_millis(20));
     }
+    let bridge_died = bridge.as_mut().is_some_and(|(b, _)| !b.is_running());
+    drop(bridge);
     let sim_s = server.world().time_s();
     let stats = server.stop()?;
     eprintln!(
@@ -144,5 +181,8 @@ pub fn run(args: &Args) -> Result<()> {
             ""
         }
     );
+    if bridge_died {
+        anyhow::bail!("QEMU running the bridge firmware stopped");
+    }
     Ok(())
 }
