@@ -35,8 +35,10 @@ use nod_core::shaper::{Phase, Shaper};
 use nod_core::units::{Degrees, Ticks};
 use servos::{Packet, Read, Replies, Reply};
 
-/// A servo that misses this many Sync Reads in a row while the head moves is a fault.
-const SILENT_CYCLES: u8 = 3;
+/// A servo that misses this many Sync Reads in a row while the head moves is a fault: 100 ms
+/// at 100 Hz, as long as the host's own watchdog allows (a read missed now and then, e.g. a
+/// reply cut by noise, is no fault).
+const SILENT_CYCLES: u8 = 10;
 
 /// How long the replies to a Sync Read may take before the servos still owing one are
 /// counted as having missed it, ms. The bus is half duplex: nothing is sent while replies are
@@ -86,6 +88,7 @@ pub struct Bridge {
     present: [Option<Ticks>; 3],
     unanswered: [u8; 3],
     owed: [bool; 3],
+    missed: [u32; 3],
     read_at_ms: u32,
     temperature_c: [u8; 3],
     current_raw: [i16; 3],
@@ -126,6 +129,7 @@ impl Bridge {
             present: [None; 3],
             unanswered: [0; 3],
             owed: [false; 3],
+            missed: [0; 3],
             read_at_ms: 0,
             temperature_c: [0; 3],
             current_raw: [0; 3],
@@ -164,8 +168,7 @@ impl Bridge {
         let Some(last) = self.last_cycle_ms else {
             return true;
         };
-        if self.owed.iter().any(|&o| o) && now_ms.wrapping_sub(self.read_at_ms) < REPLY_TIMEOUT_MS
-        {
+        if self.owed.iter().any(|&o| o) && now_ms.wrapping_sub(self.read_at_ms) < REPLY_TIMEOUT_MS {
             return false;
         }
         let since = now_ms.wrapping_sub(last);
@@ -242,7 +245,10 @@ impl Bridge {
         let [Some(a), Some(b), Some(d)] = self.present else {
             return;
         };
-        if self.unanswered.iter().any(|&n| n > 1) {
+        if let Some(joint) = self.unanswered.iter().position(|&n| n > 1) {
+            // Refused, and why: the host hears it in the telemetry.
+            let joint = joint as u8;
+            self.state = State::Limp(Why::ServoSilent { joint });
             return;
         }
         let present = [a, b, d];
@@ -325,9 +331,10 @@ impl Bridge {
             return;
         };
         // The last read's replies that never came.
-        for (n, owed) in self.unanswered.iter_mut().zip(&mut self.owed) {
-            if core::mem::take(owed) {
-                *n = n.saturating_add(1);
+        for k in 0..3 {
+            if core::mem::take(&mut self.owed[k]) {
+                self.unanswered[k] = self.unanswered[k].saturating_add(1);
+                self.missed[k] = self.missed[k].wrapping_add(1);
             }
         }
         let silent = self
@@ -336,8 +343,17 @@ impl Bridge {
         if self.state == State::Running && silent {
             self.ease_out(now_ms, Why::HostSilent);
         }
-        if let Some(joint) = self.unanswered.iter().position(|&n| n >= SILENT_CYCLES) {
-            let joint = joint as u8;
+        // The one silent longest: when a stall (noise on the bus, a busy bus master) also
+        // holds up the others' replies, the servo that went first is still named.
+        let (longest, &missed) = self
+            .unanswered
+            .iter()
+            .enumerate()
+            .rev()
+            .max_by_key(|(_, n)| **n)
+            .unwrap_or((0, &0));
+        if missed >= SILENT_CYCLES {
+            let joint = longest as u8;
             self.ease_out(now_ms, Why::ServoSilent { joint });
         }
         for p in &self.pending {
@@ -423,6 +439,7 @@ impl Bridge {
             hardware_error: self.hardware_error,
             watchdog_fired: why == Some(Why::HostSilent),
             bus_damaged: self.replies.damaged,
+            missed_replies: self.missed,
             eased_out: why,
             dropped: self.rx.dropped,
         }

@@ -348,7 +348,7 @@ fn a_servo_that_stops_answering_makes_the_head_ease_out_naming_it() {
     }
     assert_eq!(b.state(), State::Running);
     // Roll (ID 3) vanishes: pitch and yaw still answer.
-    for k in 20..24u32 {
+    for k in 20..31u32 {
         let now = 1010 + 10 * k;
         let msg = ToBridge::Setpoint {
             t_ms: now,
@@ -366,7 +366,7 @@ fn a_servo_that_stops_answering_makes_the_head_ease_out_naming_it() {
     assert_eq!(
         b.state(),
         State::Limp(Reason::ServoSilent { joint: 2 }),
-        "three Sync Reads unanswered, then the fault"
+        "ten Sync Reads unanswered, then the fault"
     );
 }
 
@@ -450,7 +450,10 @@ fn setpoints_pace_the_cycles_and_its_own_clock_takes_over_when_they_stop() {
     // to 8 ms; then the cycle runs and counts them as missed.
     cycle(&mut b, 1040);
     setpoint(&mut h, &mut b, 1045);
-    assert!(!b.due(1046), "a setpoint, half a period gone, but replies owed");
+    assert!(
+        !b.due(1046),
+        "a setpoint, half a period gone, but replies owed"
+    );
     reply(&mut b, 2, 0, &2048i32.to_le_bytes(), 1046);
     assert!(!b.due(1047), "two replies still owed");
     assert!(b.due(1048), "the replies' time is up");

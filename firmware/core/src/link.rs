@@ -165,6 +165,8 @@ pub struct Telemetry {
     pub watchdog_fired: bool,
     /// Damaged packets read off the servo bus.
     pub bus_damaged: u32,
+    /// Sync Read replies each servo did not give in time, since the bridge booted.
+    pub missed_replies: [u32; 3],
     /// Why the head eased out, since it last started (None while it follows the host).
     pub eased_out: Option<Reason>,
     /// Frames from the host the bridge dropped, by why.
@@ -432,6 +434,7 @@ mod tests {
             hardware_error: [0, 0x20, 0xFF],
             watchdog_fired: true,
             bus_damaged: u32::MAX,
+            missed_replies: [u32::MAX; 3],
             eased_out: Some(Reason::ServoRefused { joint: 2, code: 7 }),
             dropped: Dropped {
                 // Every counter at its longest varint: the largest telemetry there is.

@@ -331,10 +331,12 @@ impl Shaper {
         self.dt
     }
 
-    /// Starts from the head's present pose (read from the servos), at rest.
+    /// Starts from the head's present pose (read from the servos), at rest. A joint found
+    /// outside its limits (a limp head that sagged) is brought back inside at its speed and
+    /// acceleration limits, never snapped there, and never moved further out.
     pub fn start(&mut self, now_s: f32, present: [Degrees; 3]) {
-        for ((a, p), j) in self.axes.iter_mut().zip(&present).zip(&self.cfg.joints) {
-            let p = if p.is_finite() { j.clamp(*p).0 } else { a.pos };
+        for (a, p) in self.axes.iter_mut().zip(&present) {
+            let p = if p.is_finite() { p.0 } else { a.pos };
             *a = AxisState {
                 pos: p,
                 vel: 0.0,
@@ -415,7 +417,9 @@ impl Shaper {
                 .min(braking_speed(j.max.0 - a.pos, amax, dt))
                 .max(-braking_speed(a.pos - j.min.0, amax, dt));
             a.vel = v;
-            a.pos = (a.pos + v * dt).clamp(j.min.0, j.max.0);
+            // Outside the limits only while coming back from a start outside them.
+            let (lo, hi) = (j.min.0.min(a.pos), j.max.0.max(a.pos));
+            a.pos = (a.pos + v * dt).clamp(lo, hi);
             at_limit[k] = a.pos <= j.min.0 + 1e-4 || a.pos >= j.max.0 - 1e-4;
         }
         if self.phase == Phase::EasingOut

@@ -193,22 +193,30 @@ impl Bridge {
     }
 
     /// Sends the robot's settings and waits until the bridge has taken them and read every
-    /// servo's present position.
+    /// servo's present position (a servo that gives none is named, as the direct path names
+    /// it).
     pub fn configure(&mut self, config: Config) -> Result<Telemetry, BusError> {
         self.send(&ToBridge::Config(config))?;
-        self.wait_for(
+        let waited = self.wait_for(
             Duration::from_millis(1000),
             "the bridge took the settings",
             |t| t.mode != Mode::Unconfigured && t.present_deg.iter().all(|d| d.is_finite()),
-        )
-        .map_err(|e| match e {
-            BusError::Bridge { detail } => BusError::Bridge {
-                detail: format!(
-                    "{detail}; a bridge refuses settings while the head moves, and reads no \
-                     position from a servo that does not answer"
-                ),
+        );
+        let Err(BusError::Bridge { detail }) = waited else {
+            return waited;
+        };
+        let silent = self
+            .latest
+            .filter(|t| t.mode != Mode::Unconfigured)
+            .and_then(|t| t.present_deg.iter().position(|d| !d.is_finite()));
+        Err(match silent {
+            Some(j) => BusError::Silent {
+                id: config.shaper.joints[j].id,
+                axis: nod_core::Axis::ALL[j].name(),
             },
-            other => other,
+            None => BusError::Bridge {
+                detail: format!("{detail}; a bridge refuses settings while the head moves"),
+            },
         })
     }
 

@@ -134,17 +134,29 @@ pub fn run_with(
     };
     let ready = match link.configure(config(plan)) {
         Ok(t) => t,
-        Err(e) => return Err(fail(e, w.summary, None)),
+        Err(e) => {
+            let joint = match &e {
+                BusError::Silent { id, .. } => plan.shaper.joints.iter().position(|j| j.id == *id),
+                _ => None,
+            };
+            return Err(fail(e, w.summary, joint));
+        }
     };
     w.summary.start_present_deg = ready.present_deg.map(f64::from);
     w.summary.final_present_deg = w.summary.start_present_deg;
     let started = link.send(&ToBridge::Start).and_then(|()| {
         link.wait_for(Duration::from_millis(500), "the bridge started", |t| {
-            t.mode == Mode::Running
+            t.mode == Mode::Running || t.eased_out.is_some()
         })
     });
-    if let Err(e) = started {
-        return Err(fail(e, w.summary, None));
+    match started {
+        Err(e) => return Err(fail(e, w.summary, None)),
+        Ok(t) => {
+            if let Some(r) = t.eased_out {
+                let (e, joint) = self::fault(plan, r, &t);
+                return Err(fail(e, w.summary, joint));
+            }
+        }
     }
     let dt = 1.0 / f64::from(plan.shaper.control_rate_hz);
     let t0 = clock.now_s();

@@ -50,7 +50,11 @@ pub fn run(cmd: &Command) -> Result<()> {
                 c.host_watchdog_ms,
                 c.bus_watchdog_ms,
                 c.telemetry_hz,
-                if c.torque_off_on_fault { "torque off" } else { "hold" }
+                if c.torque_off_on_fault {
+                    "torque off"
+                } else {
+                    "hold"
+                }
             );
             for (a, j) in Axis::ALL.iter().zip(c.shaper.joints) {
                 println!(
@@ -87,14 +91,19 @@ pub fn run(cmd: &Command) -> Result<()> {
     );
     let d = t.dropped;
     println!(
-        "counters: {} cycles since start, watchdog {}, host frames dropped: {} damaged, {} too long, {} malformed, {} stale; {} damaged servo replies",
+        "counters: {} cycles since start, watchdog {}, host frames dropped: {} damaged, {} too long, {} malformed, {} stale; {} damaged servo replies, replies missed {:?}",
         t.cycles,
-        if t.watchdog_fired { "fired" } else { "not fired" },
+        if t.watchdog_fired {
+            "fired"
+        } else {
+            "not fired"
+        },
         d.damaged,
         d.too_long,
         d.malformed,
         d.stale,
-        t.bus_damaged
+        t.bus_damaged,
+        t.missed_replies
     );
     Ok(())
 }

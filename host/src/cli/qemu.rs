@@ -35,21 +35,30 @@ impl Firmware {
                 elf.display()
             );
         }
-        let mut qemu = Command::new("qemu-system-arm")
+        // Through util-linux's setpriv, so QEMU dies with nod sim however nod sim ends (a
+        // SIGKILL runs no destructor): the parent-death signal survives setpriv's exec.
+        let mut qemu = Command::new("setpriv")
+            .args(["--pdeathsig", "KILL", "--", "qemu-system-arm"])
             .args(["-M", "mps2-an386", "-nographic", "-monitor", "none"])
             .args(["-chardev", "pty,id=link"])
             .arg("-chardev")
             .arg(format!("serial,id=bus,path={}", bus.display()))
-            .args(["-serial", "chardev:link", "-serial", "chardev:bus", "-kernel"])
+            .args([
+                "-serial",
+                "chardev:link",
+                "-serial",
+                "chardev:bus",
+                "-kernel",
+            ])
             .arg(elf)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| match e.kind() {
-                std::io::ErrorKind::NotFound => anyhow::anyhow!(
-                    "qemu-system-arm is not installed (Debian: apt install qemu-system-arm)"
-                ),
+                std::io::ErrorKind::NotFound => {
+                    anyhow::anyhow!("setpriv (util-linux) is not installed, which starts QEMU")
+                }
                 _ => anyhow::Error::new(e).context("starting qemu-system-arm"),
             })?;
         let stdout = qemu.stdout.take().context("QEMU's stdout")?;
@@ -75,7 +84,10 @@ impl Firmware {
             Ok(Ok(path)) => path,
             Ok(Err(said)) => {
                 let _ = qemu.wait();
-                bail!("QEMU stopped before the bridge's link was up: {}", said.trim())
+                bail!(
+                    "QEMU stopped before the bridge's link was up: {}",
+                    said.trim()
+                )
             }
             Err(_) => {
                 let _ = qemu.kill();

@@ -116,19 +116,23 @@ pub fn run(args: &Args) -> Result<()> {
                 .clone()
                 .unwrap_or_else(super::qemu::default_firmware);
             let fw = super::qemu::Firmware::start(&elf, server.path())?;
-            eprintln!(
-                "nod sim: the safety bridge ({}) runs in QEMU on the simulated bus {}; its link \
-                 is the port below (robot.toml: bus.link = \"bridge\", bus.port = that path)",
-                elf.display(),
-                server.path().display()
-            );
-            Some(fw)
+            Some((fw, elf))
         }
         false => None,
     };
     match &bridge {
-        Some(fw) => println!("{}", fw.link()),
+        Some((fw, _)) => println!("{}", fw.link()),
         None => println!("{}", server.path().display()),
+    }
+    std::io::stdout().flush()?;
+    if let Some((_, elf)) = &bridge {
+        eprintln!(
+            "nod sim: the port above is the link to the safety bridge ({}), which runs in QEMU \
+             as the bus master of the simulated bus {} (robot.toml: bus.link = \"bridge\", \
+             bus.port = that path)",
+            elf.display(),
+            server.path().display()
+        );
     }
     std::io::stdout().flush()?;
     eprintln!(

@@ -166,5 +166,9 @@ fn main() -> ! {
     });
     loop {
         runner.poll(clock.now_ms());
+        // QEMU takes its big lock for every register access: a loop that only polled would
+        // starve the thread that moves the UARTs' bytes. A pause without register access
+        // (about 10 µs emulated) leaves it room.
+        cortex_m::asm::delay(20_000);
     }
 }

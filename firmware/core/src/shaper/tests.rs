@@ -84,13 +84,16 @@ proptest! {
         let out = run(cfg, start, &targets, &speech);
         let dt = 1.0 / cfg.control_rate_hz;
         for (k, j) in cfg.joints.iter().enumerate() {
-            // The first entry is the raw start pose; the shaper clamps it before moving.
+            // From the raw start pose: a start outside the limits comes back inside at the
+            // speed and acceleration limits, never further out, and stays inside after.
             let pos: Vec<f32> = out[1..].iter().map(|p| p[k]).collect();
-            let start_clamped = start[k].clamp(j.min.0, j.max.0);
-            let mut prev = (start_clamped, 0.0f32);
+            let outside = |p: f32| (p - j.max.0).max(j.min.0 - p).max(0.0);
+            let mut prev = (start[k], 0.0f32);
+            let mut was_outside = outside(start[k]);
             for &p in &pos {
                 prop_assert!(p.is_finite());
-                prop_assert!(p >= j.min.0 && p <= j.max.0, "axis {} at {}", k, p);
+                prop_assert!(outside(p) <= was_outside + 1e-4, "axis {} at {} went further out", k, p);
+                was_outside = outside(p);
                 let v = (p - prev.0) / dt;
                 prop_assert!(v.abs() <= j.max_velocity.0 * 1.001 + 1e-3, "axis {} speed {}", k, v);
                 prop_assert!((v - prev.1).abs() <= j.max_acceleration.0 * dt * 1.001 + 1e-2, "axis {} accel {}", k, (v - prev.1) / dt);
