@@ -92,6 +92,30 @@ fn commanded(csv: &Path) -> Vec<(f64, [f64; 3], [f64; 3])> {
         .collect()
 }
 
+/// Asserts every commanded goal lies within the joints' limits, from the first one inside
+/// them (a head that sagged while limp starts outside and is brought back at the speed limits),
+/// and returns the largest |goal| per joint.
+fn assert_within_limits(robot: &Robot, rows: &[(f64, [f64; 3], [f64; 3])]) -> [f64; 3] {
+    let joints = robot.shaper.joints;
+    let inside = |goal: &[f64; 3]| {
+        goal.iter()
+            .zip(&joints)
+            .all(|(g, j)| *g >= f64::from(j.min.0) - 0.1 && *g <= f64::from(j.max.0) + 0.1)
+    };
+    let first = rows
+        .iter()
+        .position(|r| inside(&r.1))
+        .expect("a goal inside the limits");
+    let mut reached = [0.0f64; 3];
+    for (t, goal, _) in &rows[first..] {
+        assert!(inside(goal), "{goal:?} at {t} s");
+        for (r, g) in reached.iter_mut().zip(goal) {
+            *r = r.max(g.abs());
+        }
+    }
+    reached
+}
+
 fn text(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -205,13 +229,7 @@ fn a_host_killed_mid_motion_leaves_the_bridge_to_ease_the_head_to_neutral() {
         "eased out {took:.3} s after the kill (allowed {allowed:.3})"
     );
     assert_eq!(&last[1..4], [2048.0; 3], "at neutral");
-    let rows = commanded(&dir.join("telemetry.csv"));
-    for (_, goal, _) in &rows {
-        for k in 0..3 {
-            let j = robot.shaper.joints[k];
-            assert!(goal[k] >= f64::from(j.min.0) - 0.1 && goal[k] <= f64::from(j.max.0) + 0.1);
-        }
-    }
+    assert_within_limits(&robot, &commanded(&dir.join("telemetry.csv")));
 }
 
 #[test]
@@ -259,17 +277,7 @@ fn corrupted_link_bytes_are_dropped_and_counted_and_no_goal_leaves_the_limits() 
     let (_keep, dir) = chain.stop();
     let rows = commanded(&dir.join("telemetry.csv"));
     assert!(rows.len() > 300);
-    let mut reached = [0.0f64; 3];
-    for (_, goal, _) in &rows {
-        for k in 0..3 {
-            let j = robot.shaper.joints[k];
-            assert!(
-                goal[k] >= f64::from(j.min.0) - 0.1 && goal[k] <= f64::from(j.max.0) + 0.1,
-                "{goal:?}"
-            );
-            reached[k] = reached[k].max(goal[k].abs());
-        }
-    }
+    let reached = assert_within_limits(&robot, &rows);
     // It did follow: yaw went to its limit, as far as it may.
     let yaw = robot.shaper.joints[1];
     assert!(reached[1] >= f64::from(yaw.max.0) - 0.5, "{reached:?}");

@@ -380,7 +380,7 @@ impl Bridge {
         self.reads = self.reads.wrapping_add(1);
         let what = if core::mem::take(&mut self.read_hardware_error) {
             Read::HardwareError
-        } else if self.reads % HEALTH_EVERY == 0 {
+        } else if self.reads.is_multiple_of(HEALTH_EVERY) {
             Read::Health
         } else {
             Read::Present

@@ -99,6 +99,10 @@ impl Connection {
 }
 
 /// The head a run drives: its servos' bus, or a safety bridge in front of them.
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one per process, opened once: the link's fixed buffers stay inline"
+)]
 pub enum Head {
     /// nod is the bus master (a U2D2, or the simulated head).
     Direct(Connection),
