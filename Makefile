@@ -32,15 +32,22 @@ lint:
 robot-build:
 	scripts/check_robot_build
 
-## The bridge firmware for the MPS2-AN386 (QEMU's Cortex-M4F), its own build out of the host
-## workspace; tests/bridge_qemu.rs runs it.
+## The bridge firmware, each board its own build out of the host workspace (run from its
+## folder: its .cargo/config.toml picks the Cortex-M target by where cargo runs). MPS2-AN386
+## (QEMU's Cortex-M4F): built, its on-target tests run in QEMU (`cargo test`, semihosting),
+## and tests/bridge_*.rs run the release ELF. Raspberry Pi Pico (RP2040): built and sized.
 FIRMWARE := firmware/boards/mps2-an386
-# (Run from its folder: its .cargo/config.toml picks the Cortex-M target by where cargo runs.)
+PICO := firmware/boards/rp-pico
 firmware:
 	cd $(FIRMWARE) && $(CARGO) fmt --check
-	cd $(FIRMWARE) && $(CARGO) clippy --release -- -D warnings
+	cd $(FIRMWARE) && $(CARGO) clippy --release --all-targets -- -D warnings
 	cd $(FIRMWARE) && $(CARGO) build --release
-	size target/thumbv7em-none-eabihf/release/nod-bridge-mps2-an386
+	cd $(FIRMWARE) && $(CARGO) test --release
+	cd $(PICO) && $(CARGO) fmt --check
+	cd $(PICO) && $(CARGO) clippy --release -- -D warnings
+	cd $(PICO) && $(CARGO) build --release
+	size target/thumbv7em-none-eabihf/release/nod-bridge-mps2-an386 \
+		target/thumbv6m-none-eabi/release/nod-bridge-rp-pico
 
 unit:
 	$(CARGO) test --workspace --release --features nod/sim

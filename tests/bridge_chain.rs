@@ -314,3 +314,42 @@ fn a_servo_that_vanishes_is_the_same_clear_fault_as_on_the_direct_path() {
         text(&direct)
     );
 }
+
+#[test]
+fn listen_and_jog_work_through_the_bridge() {
+    let chain = Chain::start(&[]);
+    // Live speech from raw PCM (the bundled sample, 16 kHz): the head follows as it comes.
+    let pcm: Vec<u8> = support::sample_i16()
+        .iter()
+        .flat_map(|s| s.to_le_bytes())
+        .collect();
+    let raw = chain.dir.path().join("speech.raw");
+    std::fs::write(&raw, pcm).expect("pcm");
+    let o = chain.nod(&["listen", "--input", "speech.raw"]);
+    let said = text(&o);
+    assert!(o.status.success(), "{said}");
+    assert!(said.contains(&chain.link), "{said}");
+    let setpoints: u64 = said
+        .split(" setpoints")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{said}"));
+    assert!(setpoints > 300, "{said}");
+    // Jog: the bridge takes the yaw there and nod reports where it is.
+    let o = chain.nod(&["jog", "yaw", "--to", "20"]);
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "{}", text(&o));
+    let present: f64 = out
+        .split("present ")
+        .nth(1)
+        .and_then(|r| r.split('°').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{out}"));
+    assert!((present - 20.0).abs() < 1.0, "{out}");
+    assert!(text(&o).contains("eases back to neutral"), "{}", text(&o));
+    // Commands that talk to the servos themselves refuse a bridge's link, saying why.
+    let o = chain.nod(&["scan"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("bus.link is \"bridge\""), "{}", text(&o));
+}

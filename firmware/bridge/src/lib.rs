@@ -24,6 +24,8 @@
 extern crate std;
 
 pub mod board;
+#[cfg(any(test, feature = "selftest"))]
+pub mod selftest;
 pub mod servos;
 #[cfg(test)]
 mod tests;

@@ -142,6 +142,13 @@ fn running() -> (Bridge, Host) {
 }
 
 #[test]
+fn the_on_target_scenarios_pass_on_the_host_too() {
+    for (name, scenario) in crate::selftest::ALL {
+        scenario().unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+}
+
+#[test]
 fn nothing_moves_before_a_valid_configuration_and_start() {
     let mut b = Bridge::new();
     let mut h = Host { seq: 0 };

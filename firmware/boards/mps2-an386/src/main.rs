@@ -159,11 +159,14 @@ impl Clock {
 #[entry]
 fn main() -> ! {
     let mut clock = Clock::start();
-    let mut runner = Runner::new(Board {
+    // The bridge's whole state in one static (it shows as .bss in `size`), not on the stack.
+    let Some(runner) = cortex_m::singleton!(: Runner<Uart, Uart, NoPin> = Runner::new(Board {
         host: Uart::start(0x4000_4000),
         servos: Uart::start(0x4000_5000),
         direction: NoPin,
-    });
+    })) else {
+        panic!()
+    };
     loop {
         runner.poll(clock.now_ms());
         // QEMU takes its big lock for every register access: a loop that only polled would
