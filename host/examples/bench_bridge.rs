@@ -107,8 +107,10 @@ fn main() {
     let mut b = Bridge::open(&link, robot.bus.baud_rate).expect("bridge");
     b.configure(bridged::config(&plan)).expect("configure");
     b.send(&ToBridge::Start).expect("start");
-    b.wait_for(Duration::from_secs(1), "running", |t| t.mode == Mode::Running)
-        .expect("running");
+    b.wait_for(Duration::from_secs(1), "running", |t| {
+        t.mode == Mode::Running
+    })
+    .expect("running");
     let mut sends = Vec::with_capacity(n);
     let start = Instant::now();
     for k in 0..n {
@@ -122,7 +124,9 @@ fn main() {
         .expect("send");
         sends.push(t);
         let _ = b.poll();
-        std::thread::sleep((start + period * (k as u32 + 1)).saturating_duration_since(Instant::now()));
+        std::thread::sleep(
+            (start + period * (k as u32 + 1)).saturating_duration_since(Instant::now()),
+        );
     }
     // Hold off neutral, then go silent.
     let mut silent_from = 0.0;
@@ -176,7 +180,9 @@ fn main() {
         let t = monotonic_s();
         servos.write_goals(ticks, [true; 3]).expect("write");
         sends.push(t);
-        std::thread::sleep((start + period * (k as u32 + 1)).saturating_duration_since(Instant::now()));
+        std::thread::sleep(
+            (start + period * (k as u32 + 1)).saturating_duration_since(Instant::now()),
+        );
     }
     drop(servos);
     stop(child);

@@ -271,3 +271,71 @@ pub fn reason(r: Reason) -> String {
         Reason::ServoSilent { joint } => format!("the {} servo stopped answering", axis(joint)),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serialport::{SerialPort, TTYPort};
+
+    /// A pty whose far end answers every Hello with link version `version` (none: silent).
+    fn fake_bridge(version: Option<u16>) -> (String, std::thread::JoinHandle<()>) {
+        let (mut master, slave) = TTYPort::pair().expect("pty");
+        let path = slave.name().expect("pty name");
+        drop(slave);
+        master
+            .set_timeout(Duration::from_millis(50))
+            .expect("timeout");
+        let answer = std::thread::spawn(move || {
+            let mut rx = Receiver::<ToBridge>::new();
+            let mut buf = [0u8; 256];
+            let until = Instant::now() + Duration::from_secs(2);
+            while Instant::now() < until {
+                let n = master.read(&mut buf).unwrap_or(0);
+                for &b in &buf[..n] {
+                    if let (Some((_, ToBridge::Hello { .. })), Some(v)) = (rx.push(b), version) {
+                        let mut out = [0u8; MAX_FRAME];
+                        let n = link::encode(1, &ToHost::Hello { version: v }, &mut out)
+                            .expect("encode");
+                        master.write_all(&out[..n]).expect("answer");
+                    }
+                }
+            }
+        });
+        (path, answer)
+    }
+
+    #[test]
+    fn a_bridge_on_another_link_version_is_refused_saying_what_to_do() {
+        let (path, fake) = fake_bridge(Some(link::VERSION + 1));
+        let e = Bridge::open(&path, 1_000_000).expect_err("refused");
+        assert!(matches!(e, BusError::BridgeVersion(_)), "{e:?}");
+        let said = e.to_string();
+        assert!(
+            said.contains("link version 2") && said.contains("flash"),
+            "{said}"
+        );
+        fake.join().expect("fake bridge");
+    }
+
+    #[test]
+    fn a_port_where_no_bridge_answers_is_a_clear_error_and_one_that_does_opens() {
+        let (path, fake) = fake_bridge(None);
+        let e = Bridge::open(&path, 1_000_000).expect_err("nobody answers");
+        assert!(
+            matches!(
+                e,
+                BusError::BridgeSilent {
+                    waited_ms: 1500,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("nod sim --bridge"), "{e}");
+        fake.join().expect("fake bridge");
+        let (path, fake) = fake_bridge(Some(link::VERSION));
+        let b = Bridge::open(&path, 1_000_000).expect("the same version opens");
+        assert_eq!(b.version(), link::VERSION);
+        fake.join().expect("fake bridge");
+    }
+}
