@@ -81,29 +81,32 @@ pub fn config() -> Config {
     }
 }
 
-/// The host's side of the link.
-struct Host {
-    seq: u16,
+/// The host's side of the link: numbered frames.
+pub(crate) struct Host {
+    /// The last sequence number sent.
+    pub(crate) seq: u16,
 }
 
 impl Host {
-    fn send(&mut self, b: &mut Bridge, msg: &ToBridge, now_ms: u32) {
+    /// Sends `msg` to the bridge at `now_ms`.
+    pub(crate) fn send(&mut self, b: &mut Bridge, msg: ToBridge, now_ms: u32) {
         self.seq = self.seq.wrapping_add(1);
         let mut out = [0u8; MAX_FRAME];
-        if let Ok(n) = encode(self.seq, msg, &mut out) {
+        if let Ok(n) = encode(self.seq, &msg, &mut out) {
             for &x in &out[..n] {
                 b.host_byte(x, now_ms);
             }
         }
     }
 
-    fn setpoint(&mut self, b: &mut Bridge, deg: [f32; 3], now_ms: u32) {
+    /// Sends the target `deg` (the speaker talking) at `now_ms`.
+    pub(crate) fn setpoint(&mut self, b: &mut Bridge, deg: [f32; 3], now_ms: u32) {
         let msg = ToBridge::Setpoint {
             t_ms: now_ms,
             deg,
             speech: true,
         };
-        self.send(b, &msg, now_ms);
+        self.send(b, msg, now_ms);
     }
 }
 
@@ -167,10 +170,10 @@ fn running() -> Result<(Bridge, Host, Servos), &'static str> {
         at: [2048; 3],
         answer: [true; 3],
     };
-    h.send(&mut b, &ToBridge::Config(config()), 0);
+    h.send(&mut b, ToBridge::Config(config()), 0);
     check(b.state() == State::Ready, "configured")?;
     s.cycle(&mut b, 990);
-    h.send(&mut b, &ToBridge::Start, 1000);
+    h.send(&mut b, ToBridge::Start, 1000);
     check(b.state() == State::Running, "started")?;
     Ok((b, h, s))
 }

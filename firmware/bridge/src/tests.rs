@@ -1,62 +1,26 @@
 //! The bridge against a scripted host and three scripted servos, on an injected clock.
 
 use super::*;
-use nod_core::joint::{Direction, Joint};
+use crate::selftest::Host;
 use nod_core::link::{Reason, encode};
 use nod_core::protocol::{Parser, encode_status, instruction as ins};
-use nod_core::servo::Model;
-use nod_core::shaper::Idle;
 use nod_core::units::{DegPerSec, DegPerSec2};
 use std::vec::Vec;
 
+/// robot.toml's default head (the self-tests'), without smoothing, deadband or idle sway, every
+/// joint at 120 °/s and 800 °/s² and pitch at ±25°: figures these tests can reckon with.
 fn config() -> Config {
-    let j = |id, lim: f32| Joint {
-        id,
-        model: Model::Xm430W350,
-        direction: Direction::Normal,
-        zero_offset: Ticks(2048),
-        min: Degrees(-lim),
-        max: Degrees(lim),
-        max_velocity: DegPerSec(120.0),
-        max_acceleration: DegPerSec2(800.0),
-    };
-    Config {
-        shaper: nod_core::shaper::Config {
-            joints: [j(2, 25.0), j(1, 60.0), j(3, 20.0)],
-            control_rate_hz: 100.0,
-            gain: [1.0; 3],
-            smoothing_s: 0.0,
-            deadband: Degrees(0.0),
-            neutral: [Degrees(0.0); 3],
-            ease_s: 1.5,
-            idle: Idle {
-                enabled: false,
-                amplitude: Degrees(0.0),
-                period_s: 4.0,
-                after_silence_s: 2.0,
-            },
-        },
-        host_watchdog_ms: 100,
-        telemetry_hz: 50,
-        torque_off_on_fault: true,
-        bus_watchdog_ms: 100,
+    let mut c = crate::selftest::config();
+    for (j, lim) in c.shaper.joints.iter_mut().zip([25.0, 60.0, 20.0]) {
+        j.min = Degrees(-lim);
+        j.max = Degrees(lim);
+        j.max_velocity = DegPerSec(120.0);
+        j.max_acceleration = DegPerSec2(800.0);
     }
-}
-
-/// The host's side: numbered frames.
-struct Host {
-    seq: u16,
-}
-
-impl Host {
-    fn send(&mut self, b: &mut Bridge, msg: ToBridge, now_ms: u32) {
-        self.seq += 1;
-        let mut out = [0u8; MAX_FRAME];
-        let n = encode(self.seq, &msg, &mut out).expect("encode");
-        for &x in &out[..n] {
-            b.host_byte(x, now_ms);
-        }
-    }
+    c.shaper.smoothing_s = 0.0;
+    c.shaper.deadband = Degrees(0.0);
+    c.shaper.idle.enabled = false;
+    c
 }
 
 /// What one cycle put on the servo bus, decoded: (instruction, params) per packet.
@@ -119,12 +83,7 @@ fn answered(b: &mut Bridge, now_ms: u32) -> Vec<(u8, Vec<u8>)> {
 
 /// A setpoint at neutral from the host, then an [`answered`] cycle.
 fn fed(b: &mut Bridge, h: &mut Host, now_ms: u32) -> Vec<(u8, Vec<u8>)> {
-    let msg = ToBridge::Setpoint {
-        t_ms: now_ms,
-        deg: [0.0; 3],
-        speech: true,
-    };
-    h.send(b, msg, now_ms);
+    h.setpoint(b, [0.0; 3], now_ms);
     answered(b, now_ms)
 }
 
@@ -187,15 +146,7 @@ fn it_starts_where_the_head_is_then_torque_on_and_follows_within_the_limits() {
     let mut max_pitch = 0;
     for k in 0..300u32 {
         let now = 1020 + 10 * k;
-        h.send(
-            &mut b,
-            ToBridge::Setpoint {
-                t_ms: now,
-                deg: [90.0, -170.0, f32::NAN],
-                speech: true,
-            },
-            now,
-        );
+        h.setpoint(&mut b, [90.0, -170.0, f32::NAN], now);
         let g = goals(&answered(&mut b, now)).expect("goals every cycle");
         max_pitch = max_pitch.max(g[0]);
         // ±25° pitch = ±284 ticks, ±60° yaw = ±683, ±20° roll = ±228 around 2048.
@@ -211,15 +162,7 @@ fn a_silent_host_makes_it_ease_to_neutral_then_go_limp_and_say_why() {
     let (mut b, mut h) = running();
     for k in 0..50u32 {
         let now = 1010 + 10 * k;
-        h.send(
-            &mut b,
-            ToBridge::Setpoint {
-                t_ms: now,
-                deg: [20.0, 40.0, 10.0],
-                speech: true,
-            },
-            now,
-        );
+        h.setpoint(&mut b, [20.0, 40.0, 10.0], now);
         answered(&mut b, now);
     }
     // The host goes silent at 1500 ms; the watchdog allows 100 ms.
@@ -267,15 +210,7 @@ fn a_silent_host_makes_it_ease_to_neutral_then_go_limp_and_say_why() {
 fn a_servo_that_refuses_makes_the_head_ease_out() {
     let (mut b, mut h) = running();
     cycle(&mut b, 1010);
-    h.send(
-        &mut b,
-        ToBridge::Setpoint {
-            t_ms: 1020,
-            deg: [10.0, 0.0, 0.0],
-            speech: true,
-        },
-        1020,
-    );
+    h.setpoint(&mut b, [10.0, 0.0, 0.0], 1020);
     answer(&mut b, [2048; 3], 0x07, 1021);
     assert_eq!(
         b.state(),
@@ -357,12 +292,7 @@ fn a_servo_that_stops_answering_makes_the_head_ease_out_naming_it() {
     // Roll (ID 3) vanishes: pitch and yaw still answer.
     for k in 20..31u32 {
         let now = 1010 + 10 * k;
-        let msg = ToBridge::Setpoint {
-            t_ms: now,
-            deg: [0.0; 3],
-            speech: true,
-        };
-        h.send(&mut b, msg, now);
+        h.setpoint(&mut b, [0.0; 3], now);
         cycle(&mut b, now);
         if b.state() == State::Running {
             reply(&mut b, 2, 0, &2048i32.to_le_bytes(), now + 1);
@@ -383,12 +313,7 @@ fn slow_reads_bring_current_and_temperature_and_an_alert_brings_the_hardware_err
     let mut health = None;
     for k in 0..12u32 {
         let now = 1010 + 10 * k;
-        let msg = ToBridge::Setpoint {
-            t_ms: now,
-            deg: [0.0; 3],
-            speech: true,
-        };
-        h.send(&mut b, msg, now);
+        h.setpoint(&mut b, [0.0; 3], now);
         let p = cycle(&mut b, now);
         let r = reads(&p);
         assert_eq!(r.len(), 1);
@@ -427,17 +352,7 @@ fn slow_reads_bring_current_and_temperature_and_an_alert_brings_the_hardware_err
 #[test]
 fn setpoints_pace_the_cycles_and_its_own_clock_takes_over_when_they_stop() {
     let (mut b, mut h) = running();
-    let setpoint = |h: &mut Host, b: &mut Bridge, now| {
-        h.send(
-            b,
-            ToBridge::Setpoint {
-                t_ms: now,
-                deg: [1.0; 3],
-                speech: true,
-            },
-            now,
-        )
-    };
+    let setpoint = |h: &mut Host, b: &mut Bridge, now| h.setpoint(b, [1.0; 3], now);
     answered(&mut b, 1000);
     // A setpoint 3 ms after a cycle waits for half a period; one 5 ms after goes out at once.
     setpoint(&mut h, &mut b, 1003);
@@ -591,6 +506,16 @@ mod runner {
         }
     }
 
+    /// How many Sync Reads these bytes on the servo bus hold.
+    fn sync_reads(bytes: &[u8]) -> usize {
+        let mut p = Parser::new();
+        bytes
+            .iter()
+            .filter_map(|&b| p.feed(b).ok().flatten())
+            .filter(|f| f.instruction == ins::SYNC_READ)
+            .count()
+    }
+
     fn port(log: Option<Log>) -> Port {
         Port {
             rx: VecDeque::new(),
@@ -636,15 +561,7 @@ mod runner {
                 .all(|e| *e == Event::ServoWrite)
         );
         // The Sync Read went out; the Hello's answer went to the host.
-        let mut p = Parser::new();
-        let reads = r
-            .board
-            .servos
-            .tx
-            .iter()
-            .filter_map(|&b| p.feed(b).ok().flatten())
-            .filter(|f| f.instruction == ins::SYNC_READ)
-            .count();
+        let reads = sync_reads(&r.board.servos.tx);
         assert_eq!(reads, 1);
         let mut rx = Receiver::<ToHost>::new();
         let first = r.board.host.tx.iter().find_map(|&b| rx.push(b));
@@ -680,15 +597,7 @@ mod runner {
             r.board.host.tx.is_empty(),
             "nothing forced onto a stalled link"
         );
-        let mut p = Parser::new();
-        let reads = r
-            .board
-            .servos
-            .tx
-            .iter()
-            .filter_map(|&b| p.feed(b).ok().flatten())
-            .filter(|f| f.instruction == ins::SYNC_READ)
-            .count();
+        let reads = sync_reads(&r.board.servos.tx);
         assert_eq!(reads, 100, "a cycle every period all the same");
         // The link drains again: whole frames come, the first one whole.
         r.board.host.tx_ready = true;
