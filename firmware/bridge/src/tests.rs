@@ -107,6 +107,30 @@ fn the_on_target_scenarios_pass_on_the_host_too() {
     }
 }
 
+/// The e-manual's own Sync Read example (Protocol 2.0, "Sync Read": Present Position of IDs 1
+/// and 2), byte for byte: the bridge reads its two status packets as the e-manual says (166 and
+/// 2079 ticks).
+#[test]
+fn the_e_manuals_sync_read_replies_are_read_as_it_says() {
+    let replies = [
+        0xFF, 0xFF, 0xFD, 0x00, 0x01, 0x08, 0x00, 0x55, 0x00, 0xA6, 0x00, 0x00, 0x00, 0x8C, 0xC0,
+        0xFF, 0xFF, 0xFD, 0x00, 0x02, 0x08, 0x00, 0x55, 0x00, 0x1F, 0x08, 0x00, 0x00, 0xBA, 0xBE,
+    ];
+    let mut r = servos::Replies::default();
+    let got: Vec<Reply> = replies
+        .iter()
+        .filter_map(|&b| r.push([1, 2, 3], b))
+        .collect();
+    let present = |joint, t| Reply::Present {
+        joint,
+        ticks: Ticks(t),
+        alert: false,
+        health: None,
+    };
+    assert_eq!(got, [present(0, 166), present(1, 2079)]);
+    assert_eq!(r.damaged, 0);
+}
+
 #[test]
 fn nothing_moves_before_a_valid_configuration_and_start() {
     let mut b = Bridge::new();
