@@ -116,7 +116,7 @@ pub fn assert_ends_at_neutral(robot: &Robot, s: &Summary, axes: &[usize]) {
 
 /// How to run the hardware twins of the tests (they are `#[ignore]`d without a robot).
 pub const ON_HARDWARE: &str = "needs a robot: NOD_PORT=/dev/ttyUSB0 [NOD_ROBOT=robot.toml] \
-     cargo test --release --features sim --test speak -- --ignored";
+     cargo test --release --features sim --test speak --test speak_stall -- --ignored";
 
 /// Where a test body runs: the simulated head, or the robot on `NOD_PORT` (configured by
 /// `NOD_ROBOT`, default the built-in robot.toml).
