@@ -353,3 +353,36 @@ fn listen_and_jog_work_through_the_bridge() {
     assert!(!o.status.success());
     assert!(text(&o).contains("bus.link is \"bridge\""), "{}", text(&o));
 }
+
+#[test]
+fn speak_sim_bridge_is_the_whole_chain_in_one_command() {
+    let _one = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = dir.path().join("telemetry.csv");
+    let o = Command::new(env!("CARGO_BIN_EXE_nod"))
+        .current_dir(dir.path())
+        .args(["speak", "--sim", "--bridge", "--no-audio", "--telemetry"])
+        .arg(&csv)
+        .output()
+        .expect("nod runs");
+    let said = text(&o);
+    assert!(o.status.success(), "{said}");
+    assert!(said.contains("simulated head through the bridge"), "{said}");
+    let rows = commanded(&csv);
+    let robot = Robot::parse(nod::robot::DEFAULT_TOML, None).expect("robot");
+    let reached = assert_within_limits(&robot, &rows);
+    assert!(
+        reached.iter().any(|&d| d > 2.0),
+        "the head moved: {reached:?}"
+    );
+    // What cannot be measured through the bridge is refused, not faked.
+    let o = Command::new(env!("CARGO_BIN_EXE_nod"))
+        .current_dir(dir.path())
+        .args(["speak", "--sim", "--bridge", "--sync-log", "s.csv"])
+        .output()
+        .expect("nod runs");
+    assert!(!o.status.success());
+    assert!(text(&o).contains("bench_bridge"), "{}", text(&o));
+}

@@ -56,6 +56,13 @@ pub struct Args {
     /// Faults to inject into the simulated head (as `nod sim --fault`).
     #[arg(long, value_name = "SPEC")]
     fault: Vec<String>,
+    /// Drive the simulated head through the safety bridge's firmware, running in QEMU as the
+    /// simulated bus's master (as `nod sim --bridge`; needs `make firmware`).
+    #[arg(long, conflicts_with = "lockstep")]
+    bridge: bool,
+    /// The bridge firmware's ELF (default: what `make firmware` builds).
+    #[arg(long, value_name = "ELF", requires = "bridge")]
+    firmware: Option<PathBuf>,
     /// Do not play the speech: move the head on the wall clock.
     #[arg(long)]
     no_audio: bool,
@@ -180,6 +187,12 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     }
     if !use_sim && !args.fault.is_empty() {
         bail!("--fault injects faults into the simulated head: add --sim");
+    }
+    if !use_sim && args.bridge {
+        bail!(
+            "--bridge puts the firmware between nod and the simulated head: add --sim (a \
+             robot's bridge is robot.toml's bus.link = \"bridge\")"
+        );
     }
     let input = match &args.input {
         Some(p) => p.clone(),

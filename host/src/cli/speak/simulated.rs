@@ -6,6 +6,8 @@ use crate::cli::render::render;
 use crate::cli::sim::world_for;
 use anyhow::Result;
 use nod::audio::playback::{Playback, WhenHeard};
+use nod::bus::bridge::Bridge;
+use nod::bus::bridged;
 use nod::bus::control::{Plan, Summary, run};
 use nod::bus::servos::Servos;
 use nod::robot::Robot;
@@ -34,7 +36,7 @@ impl Write for Sink {
     }
 }
 
-/// Speaks `input` on an in-process simulated head.
+/// Speaks `input` on an in-process simulated head, directly or through the bridge firmware.
 pub(super) fn run_sim(
     args: &Args,
     robot: &Robot,
@@ -60,31 +62,87 @@ pub(super) fn run_sim(
         goal_log: None,
     };
     let sim = Server::start(world_for(robot)?, options)?;
+    let run = if args.bridge {
+        through_bridge(args, robot, input, plan, stop, period_s, &sim)
+    } else {
+        direct(args, robot, input, plan, stop, period_s, &sim)
+    };
+    // A set-up error (servos not ready, no firmware, no audio device) ends here; a run's own
+    // outcome comes after its telemetry and video are written.
+    let outcome = match run {
+        Ok(outcome) => outcome,
+        Err(e) => {
+            sim.stop()?;
+            return Err(e);
+        }
+    };
+    outputs(args, input, sim, &sink, outcome)
+}
+
+/// nod is the simulated bus's master. Also says how the goals lined up with the sound.
+fn direct(
+    args: &Args,
+    robot: &Robot,
+    input: &Path,
+    plan: &mut Plan<'_>,
+    stop: &AtomicBool,
+    period_s: f64,
+    sim: &Server,
+) -> Result<Result<()>> {
     let path = sim.path().display().to_string();
     let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
-    let mut sync = None;
-    let result = servos
-        .check_ready()
-        .map_err(anyhow::Error::from)
-        .and_then(|_| {
-            let audio = start_audio(args, input, plan)?;
-            let r = run(&mut servos, plan, &mut clock(args, audio.as_ref()), stop);
-            report_audio(audio.as_ref());
-            if let (Some(p), Ok(s)) = (&audio, &r) {
-                sync = Some(sync_offsets(
-                    p,
-                    s,
-                    &sim.goal_arrivals(),
-                    period_s,
-                    plan.lead_s,
-                ));
-            }
-            Ok(r)
-        });
+    servos.check_ready()?;
+    let audio = start_audio(args, input, plan)?;
+    let r = run(&mut servos, plan, &mut clock(args, audio.as_ref()), stop);
+    report_audio(audio.as_ref());
     drop(servos);
-    if let Some(rows) = &sync {
-        report_sync(rows, args.sync_log.as_deref())?;
+    if let (Some(p), Ok(s)) = (&audio, &r) {
+        let sync = sync_offsets(p, s, &sim.goal_arrivals(), period_s, plan.lead_s);
+        report_sync(&sync, args.sync_log.as_deref())?;
     }
+    let shown = (!args.lockstep).then_some(period_s);
+    Ok(finish(r, shown, "simulated head"))
+}
+
+/// `nod speak --sim --bridge`: the firmware in QEMU masters the simulated bus, nod drives it
+/// through the link. (No sync report: that pairs nod's own goal packets with its setpoints,
+/// and the bridge sends its own; scripts/bench_bridge measures the bridge's latency.)
+fn through_bridge(
+    args: &Args,
+    robot: &Robot,
+    input: &Path,
+    plan: &mut Plan<'_>,
+    stop: &AtomicBool,
+    period_s: f64,
+    sim: &Server,
+) -> Result<Result<()>> {
+    if args.sync_log.is_some() {
+        anyhow::bail!(
+            "--sync-log pairs nod's own goal packets with its setpoints, which the bridge does \
+             not send: scripts/bench_bridge measures the bridge's latency"
+        );
+    }
+    let elf = args
+        .firmware
+        .clone()
+        .unwrap_or_else(crate::cli::qemu::default_firmware);
+    let firmware = crate::cli::qemu::Firmware::start(&elf, sim.path())?;
+    let mut link = Bridge::open(firmware.link(), robot.bus.baud_rate)?;
+    let audio = start_audio(args, input, plan)?;
+    let mut targets = plan.trajectory;
+    let mut clock = clock(args, audio.as_ref());
+    let r = bridged::run_with(&mut link, plan, &mut targets, &mut clock, stop);
+    report_audio(audio.as_ref());
+    Ok(finish(
+        r,
+        Some(period_s),
+        "simulated head through the bridge",
+    ))
+}
+
+/// After the run: the simulator stopped, its telemetry written and the video rendered as
+/// asked; then the run's outcome.
+fn outputs(args: &Args, input: &Path, sim: Server, sink: &Sink, outcome: Result<()>) -> Result<()> {
     sim.stop()?;
     let telemetry = sink
         .0
@@ -94,8 +152,6 @@ pub(super) fn run_sim(
     if let Some(p) = &args.telemetry {
         nod::files::AtomicFile::write_whole(p, &telemetry)?;
     }
-    let shown = (!args.lockstep).then_some(period_s);
-    let outcome = finish(result?, shown, "simulated head");
     if let Some(out) = &args.render {
         let text = String::from_utf8_lossy(&telemetry);
         let rows = crate::cli::render::parse_telemetry(&text, "the simulated head's telemetry")?;
