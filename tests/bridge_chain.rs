@@ -6,7 +6,7 @@ mod support;
 
 use nod::bus::bridge::Bridge;
 use nod::bus::bridged;
-use nod::bus::control::Plan;
+use nod::bus::control::{Clock, Plan, WallClock};
 use nod::motion::Trajectory;
 use nod::robot::Robot;
 use nod_core::link::{Mode, ToBridge};
@@ -387,4 +387,58 @@ fn speak_sim_bridge_is_the_whole_chain_in_one_command() {
         .expect("nod runs");
     assert!(!o.status.success());
     assert!(text(&o).contains("bench_bridge"), "{}", text(&o));
+}
+
+/// The wall clock, standing still for its first `stall_left` periods (as the playback clock
+/// does until the sound starts), then running on from where it stood.
+struct Stalling {
+    wall: WallClock,
+    stalled_s: f64,
+    stall_left: u32,
+}
+
+impl Clock for Stalling {
+    fn now_s(&self) -> f64 {
+        self.wall.now_s() - self.stalled_s
+    }
+    fn wait_until(&mut self, t_s: f64) {
+        self.wall.wait_until(t_s + self.stalled_s);
+    }
+    fn wait_until_within(&mut self, t_s: f64, limit_s: f64) -> bool {
+        if self.stall_left == 0 {
+            self.wait_until(t_s);
+            return true;
+        }
+        self.stall_left -= 1;
+        std::thread::sleep(Duration::from_secs_f64(limit_s));
+        self.stalled_s += limit_s;
+        false
+    }
+}
+
+#[test]
+fn a_clock_that_stands_still_before_the_first_setpoint_keeps_the_bridge_fed_and_still() {
+    let chain = Chain::start(&[]);
+    let robot = chain.robot();
+    let mut link = Bridge::open(&chain.link, robot.bus.baud_rate).expect("the bridge answers");
+    let trajectory = support::head::wild_trajectory();
+    let plan = support::head::plan(&robot, &trajectory, nod::robot::Torque::Hold);
+    let mut clock = Stalling {
+        wall: WallClock::start(),
+        stalled_s: 0.0,
+        stall_left: 30,
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    // 300 ms standing still, three times the bridge's host watchdog: the loop repeats the
+    // head's own pose meanwhile, so the bridge neither eases out nor moves.
+    let s = bridged::run_with(&mut link, &plan, &mut &trajectory, &mut clock, &stop)
+        .expect("a clean run through the stall");
+    assert_eq!(s.held_periods, 30);
+    assert!(s.setpoints > 100, "{}", s.setpoints);
+    let status = link.status().expect("status");
+    assert_eq!(
+        status.telemetry.eased_out,
+        Some(nod_core::link::Reason::Asked)
+    );
+    assert!(!status.telemetry.watchdog_fired);
 }

@@ -112,7 +112,14 @@ impl Bridge {
         let n = link::encode(self.seq, msg, &mut self.frame).map_err(|_| BusError::Bridge {
             detail: format!("{msg:?} does not fit a link frame"),
         })?;
-        self.port.write_all(&self.frame[..n]).map_err(gone)
+        self.port
+            .write_all(&self.frame[..n])
+            .map_err(|e| match e.kind() {
+                std::io::ErrorKind::TimedOut => BusError::Bridge {
+                    detail: format!("it stopped reading the link on {}", self.path),
+                },
+                _ => gone(e),
+            })
     }
 
     /// Sends raw bytes (for tests that corrupt the link on purpose).

@@ -164,7 +164,13 @@ pub fn run_with(
     let expected = ((targets.end_s().min(600.0) + 2.0) / dt) as usize + 16;
     w.summary.periods_s.reserve(expected);
     w.summary.setpoints_deg.reserve(expected);
-    let mut last = ToBridge::Stop;
+    // What a hold repeats before the first setpoint (the sound not started yet): the pose
+    // the head is at, which asks for no motion.
+    let mut last = ToBridge::Setpoint {
+        t_ms: 0,
+        deg: ready.present_deg,
+        speech: false,
+    };
     let mut last_write: Option<Instant> = None;
     let mut fault = None;
     let mut k: u64 = 0;
