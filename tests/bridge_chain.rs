@@ -78,7 +78,18 @@ impl Chain {
         let _ = Command::new("kill").args(["-INT", &pid]).status();
         let _ = self.sim.wait();
         let path = self.dir.path().to_path_buf();
-        (self.dir, path)
+        let dir = std::mem::replace(&mut self.dir, tempfile::tempdir().expect("tempdir"));
+        (dir, path)
+    }
+}
+
+impl Drop for Chain {
+    /// A test that failed leaves no simulator (and its QEMU) running to load the next ones.
+    fn drop(&mut self) {
+        if matches!(self.sim.try_wait(), Ok(None)) {
+            let _ = self.sim.kill();
+            let _ = self.sim.wait();
+        }
     }
 }
 

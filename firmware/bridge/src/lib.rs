@@ -89,6 +89,7 @@ pub struct Bridge {
     goal: [f32; 3],
     present: [Option<Ticks>; 3],
     unanswered: [u8; 3],
+    healthy: [bool; 3],
     owed: [bool; 3],
     missed: [u32; 3],
     read_at_ms: u32,
@@ -130,6 +131,7 @@ impl Bridge {
             goal: [f32::NAN; 3],
             present: [None; 3],
             unanswered: [0; 3],
+            healthy: [true; 3],
             owed: [false; 3],
             missed: [0; 3],
             read_at_ms: 0,
@@ -217,8 +219,8 @@ impl Bridge {
                     if self.pending.is_full() {
                         self.pending.clear();
                     }
-                    // Room was made above.
-                    let _ = self.pending.push(servos::torque(ids, false));
+                    // Room was made above. Every servo: the host asked.
+                    let _ = self.pending.push(servos::torque(ids, false, [true; 3]));
                     self.state = State::Limp(Why::Asked);
                 }
             }
@@ -239,7 +241,9 @@ impl Bridge {
     }
 
     /// Starts from where the head is: the Bus Watchdog cleared and armed, goals := present,
-    /// then torque on. Refused until every joint's present position is known and fresh.
+    /// then torque on. Refused until every joint's present position is known, and for a servo
+    /// that has stopped answering (as long as a running head would take to call it a fault:
+    /// one late reply on a busy bus is none).
     fn start(&mut self, now_ms: u32) {
         let (Some(c), Some(ids)) = (self.config, self.ids()) else {
             return;
@@ -247,7 +251,7 @@ impl Bridge {
         let [Some(a), Some(b), Some(d)] = self.present else {
             return;
         };
-        if let Some(joint) = self.unanswered.iter().position(|&n| n > 1) {
+        if let Some(joint) = self.unanswered.iter().position(|&n| n >= SILENT_CYCLES) {
             // Refused, and why: the host hears it in the telemetry.
             let joint = joint as u8;
             self.state = State::Limp(Why::ServoSilent { joint });
@@ -264,21 +268,31 @@ impl Bridge {
         for p in [
             servos::bus_watchdog(ids, 0),
             servos::bus_watchdog(ids, c.bus_watchdog_ms),
-            servos::goals(ids, present),
-            servos::torque(ids, true),
+            servos::goals(ids, present, [true; 3]),
+            servos::torque(ids, true, [true; 3]),
         ] {
             // Four packets, four places.
             let _ = self.pending.push(p);
         }
         self.cycles = 0;
+        self.healthy = [true; 3];
         self.state = State::Running;
     }
 
     /// Begins the ease to neutral, for the first reason only: a fault that repeats every cycle
     /// (a servo still silent) must not restart the ease, or it would never end.
+    /// A servo's fault leaves that servo alone from then on (as the host's loop does): the
+    /// healthy joints ease out, and only they are turned off after.
     fn ease_out(&mut self, now_ms: u32, why: Why) {
         if self.state != State::Running {
             return;
+        }
+        if let Why::ServoRefused { joint, .. }
+        | Why::ServoAlert { joint }
+        | Why::ServoSilent { joint } = why
+            && let Some(h) = self.healthy.get_mut(usize::from(joint))
+        {
+            *h = false;
         }
         let t = self.secs(now_ms);
         if let Some(s) = self.shaper.as_mut() {
@@ -369,10 +383,12 @@ impl Bridge {
             self.goal = o.setpoint.map(|d| d.0);
             self.cycles = self.cycles.wrapping_add(1);
             let ticks = core::array::from_fn(|k| c.shaper.joints[k].to_ticks(o.setpoint[k]));
-            send(servos::goals(ids, ticks).bytes());
+            if self.healthy.iter().any(|&h| h) {
+                send(servos::goals(ids, ticks, self.healthy).bytes());
+            }
             if let (State::EasingOut(why), Phase::Stopped) = (self.state, o.phase) {
                 self.state = if c.torque_off_on_fault && why != Why::Asked {
-                    send(servos::torque(ids, false).bytes());
+                    send(servos::torque(ids, false, self.healthy).bytes());
                     State::Limp(why)
                 } else {
                     State::Holding(why)

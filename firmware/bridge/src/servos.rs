@@ -50,12 +50,19 @@ impl Packet {
     }
 }
 
-fn sync_write(address: u16, size: usize, ids: [u8; 3], data: [[u8; 4]; 3]) -> Packet {
+/// A Sync Write of `size` bytes at `address` to the servos of `ids` that are `to`.
+fn sync_write(
+    address: u16,
+    size: usize,
+    ids: [u8; 3],
+    data: [[u8; 4]; 3],
+    to: [bool; 3],
+) -> Packet {
     let mut p = [0u8; 4 + 3 * 5];
     p[..2].copy_from_slice(&address.to_le_bytes());
     p[2..4].copy_from_slice(&(size as u16).to_le_bytes());
     let mut n = 4;
-    for (id, d) in ids.iter().zip(data) {
+    for ((id, d), _) in ids.iter().zip(data).zip(to).filter(|(_, to)| *to) {
         p[n] = *id;
         p[n + 1..n + 1 + size].copy_from_slice(&d[..size]);
         n += 1 + size;
@@ -63,21 +70,21 @@ fn sync_write(address: u16, size: usize, ids: [u8; 3], data: [[u8; 4]; 3]) -> Pa
     Packet::build(BROADCAST_ID, ins::SYNC_WRITE, &p[..n])
 }
 
-/// One Sync Write of the three goal positions.
-pub fn goals(ids: [u8; 3], ticks: [Ticks; 3]) -> Packet {
-    sync_write(GOAL_POSITION, 4, ids, ticks.map(|t| t.0.to_le_bytes()))
+/// One Sync Write of the goal positions of the servos that are `to`.
+pub fn goals(ids: [u8; 3], ticks: [Ticks; 3], to: [bool; 3]) -> Packet {
+    sync_write(GOAL_POSITION, 4, ids, ticks.map(|t| t.0.to_le_bytes()), to)
 }
 
-/// Torque on or off on all three, in one Sync Write.
-pub fn torque(ids: [u8; 3], on: bool) -> Packet {
-    sync_write(TORQUE_ENABLE, 1, ids, [[u8::from(on), 0, 0, 0]; 3])
+/// Torque on or off on the servos that are `to`, in one Sync Write.
+pub fn torque(ids: [u8; 3], on: bool, to: [bool; 3]) -> Packet {
+    sync_write(TORQUE_ENABLE, 1, ids, [[u8::from(on), 0, 0, 0]; 3], to)
 }
 
 /// The Bus Watchdog of all three set to `ms` (rounded down to its 20 ms units; 0 clears a
 /// fired watchdog and turns it off).
 pub fn bus_watchdog(ids: [u8; 3], ms: u16) -> Packet {
     let units = (ms / 20).min(127) as u8;
-    sync_write(BUS_WATCHDOG, 1, ids, [[units, 0, 0, 0]; 3])
+    sync_write(BUS_WATCHDOG, 1, ids, [[units, 0, 0, 0]; 3], [true; 3])
 }
 
 /// What a cycle's Sync Read asks for.

@@ -231,14 +231,44 @@ fn a_silent_host_makes_it_ease_to_neutral_then_go_limp_and_say_why() {
 }
 
 #[test]
-fn a_servo_that_refuses_makes_the_head_ease_out() {
+fn a_servo_that_refuses_makes_the_others_ease_out_and_is_left_alone() {
     let (mut b, mut h) = running();
-    cycle(&mut b, 1010);
-    h.setpoint(&mut b, [10.0, 0.0, 0.0], 1020);
-    answer(&mut b, [2048; 3], 0x07, 1021);
+    for k in 0..30 {
+        h.setpoint(&mut b, [10.0, 20.0, 5.0], 1010 + 10 * k);
+        answered(&mut b, 1010 + 10 * k);
+    }
+    h.setpoint(&mut b, [10.0, 20.0, 5.0], 1310);
+    answer(&mut b, [2048; 3], 0x07, 1311);
     assert_eq!(
         b.state(),
         State::EasingOut(Reason::ServoRefused { joint: 2, code: 7 })
+    );
+    // From then on the goals and the final torque off go to pitch (ID 2) and yaw (ID 1) only,
+    // as the host's own loop leaves a failed servo alone.
+    let ids_of = |p: &[(u8, Vec<u8>)], address: u8| -> Option<Vec<u8>> {
+        let (_, q) = p
+            .iter()
+            .find(|(i, q)| *i == ins::SYNC_WRITE && q[..2] == [address, 0])?;
+        let size = usize::from(q[2]);
+        Some(q[4..].chunks(1 + size).map(|c| c[0]).collect())
+    };
+    let mut limp = None;
+    for k in 0..300u32 {
+        let now = 1320 + 10 * k;
+        let p = cycle(&mut b, now);
+        answer(&mut b, [2048; 3], 0, now + 1);
+        if let Some(ids) = ids_of(&p, 116) {
+            assert_eq!(ids, [2, 1], "goals at {now}");
+        }
+        if let Some(ids) = ids_of(&p, 64) {
+            limp = Some(ids);
+            break;
+        }
+    }
+    assert_eq!(limp.expect("torque off after the ease"), [2, 1]);
+    assert_eq!(
+        b.state(),
+        State::Limp(Reason::ServoRefused { joint: 2, code: 7 })
     );
 }
 
