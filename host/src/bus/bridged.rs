@@ -172,6 +172,14 @@ pub fn run_with(
         speech: false,
     };
     let mut last_write: Option<Instant> = None;
+    // The longest silence on the link (what the bridge's host watchdog sees of nod).
+    let mut last_frame = Instant::now();
+    let mut silence = |w: &mut Watch<'_, '_>| {
+        let now = Instant::now();
+        let gap = now.duration_since(last_frame).as_secs_f64();
+        w.summary.max_silence_s = w.summary.max_silence_s.max(gap);
+        last_frame = now;
+    };
     let mut fault = None;
     let mut k: u64 = 0;
     loop {
@@ -184,6 +192,7 @@ pub fn run_with(
             if let Err(e) = link.send(&last) {
                 return Err(fail(e, w.summary, None));
             }
+            silence(&mut w);
         }
         match link.poll() {
             Ok(Some(tel)) => {
@@ -223,6 +232,7 @@ pub fn run_with(
         if let Err(e) = link.send(&last) {
             return Err(fail(e, w.summary, None));
         }
+        silence(&mut w);
         w.summary.setpoints += 1;
         record(&mut w.summary.setpoints_deg, target.map(f64::from));
         w.summary.duration_s = t;

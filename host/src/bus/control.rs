@@ -206,7 +206,8 @@ pub struct Summary {
     /// sound stalled or had not started), reading present positions to keep the servos'
     /// watchdog fed.
     pub held_periods: u64,
-    /// The longest silence between two packets to the servos, seconds.
+    /// The longest silence between two packets to the servos, seconds (through a safety
+    /// bridge: between two frames to the bridge, which is what its host watchdog sees).
     pub max_silence_s: f64,
     /// How far each joint's present position went past its limit, degrees (0: never).
     pub past_limit_deg: [f64; 3],
