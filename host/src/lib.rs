@@ -18,6 +18,7 @@ pub mod motion;
 pub mod pipeline;
 pub mod plot;
 pub mod robot;
+pub mod study;
 
 /// In this crate's unit tests, allocation inside `assert_no_alloc` scopes panics: the audio
 /// callbacks are checked to allocate nothing.

@@ -162,13 +162,25 @@ pub fn bars(
     categories: &[String],
     series: &[(&str, Vec<f64>, RGBColor)],
 ) -> Result<(), PlotError> {
+    bars_with_intervals(path, title, categories, series, &[])
+}
+
+/// Grouped bars with an interval drawn over each (`intervals[series][category]`; an empty
+/// slice draws none).
+pub fn bars_with_intervals(
+    path: &Path,
+    title: &str,
+    categories: &[String],
+    series: &[(&str, Vec<f64>, RGBColor)],
+    intervals: &[Vec<(f64, f64)>],
+) -> Result<(), PlotError> {
     font()?;
     let err = draw_err(path);
     let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let all = series
-        .iter()
-        .flat_map(|s| s.1.iter().copied())
+    let tops = intervals.iter().flat_map(|i| i.iter().map(|r| r.1));
+    let all = (series.iter().flat_map(|s| s.1.iter().copied()))
+        .chain(tops)
         .filter(|v| v.is_finite());
     let (lo, hi) = all.fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     let n = categories.len().max(1);
@@ -214,6 +226,18 @@ pub fn bars(
             .map_err(|e| err(e.to_string()))?
             .label(*label)
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
+        if let Some(ranges) = intervals.get(k) {
+            chart
+                .draw_series(
+                    (ranges.iter().enumerate())
+                        .filter(|(_, r)| r.0.is_finite() && r.1.is_finite())
+                        .map(|(i, r)| {
+                            let x = i as f64 + 0.1 + (k as f64 + 0.45) * width;
+                            PathElement::new(vec![(x, r.0), (x, r.1)], BLACK.stroke_width(2))
+                        }),
+                )
+                .map_err(|e| err(e.to_string()))?;
+        }
     }
     chart
         .configure_series_labels()

@@ -21,6 +21,7 @@ mod scan;
 #[cfg(feature = "sim")]
 mod sim;
 mod speak;
+mod study;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -62,6 +63,9 @@ enum Command {
     /// The safety bridge between nod and the servos (firmware/): its status.
     #[command(subcommand)]
     Bridge(bridge::Command),
+    /// A blinded listening test (MOS) of head motion: make, serve, score.
+    #[command(subcommand)]
+    Study(study::Command),
     /// Serve the simulated head's Dynamixel bus on a pseudo-terminal (like a U2D2).
     #[cfg(feature = "sim")]
     Sim(sim::Args),
@@ -88,6 +92,7 @@ pub fn run() -> ExitCode {
         Command::Listen(args) => listen::run(&args),
         Command::Jog(args) => jog::run(&args),
         Command::Bridge(cmd) => bridge::run(&cmd),
+        Command::Study(cmd) => study::run(&cmd),
         #[cfg(feature = "sim")]
         Command::Render(args) => render::run(&args),
     };

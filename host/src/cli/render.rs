@@ -33,7 +33,8 @@ pub struct Args {
     fast: bool,
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
+/// A picture size, `WIDTHxHEIGHT`.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once('x')
         .ok_or("expected WIDTHxHEIGHT, e.g. 640x480")?;

@@ -54,6 +54,35 @@ pub struct Args {
     firmware: Option<PathBuf>,
 }
 
+/// Telemetry collected in memory from an in-process simulator.
+#[derive(Clone, Default)]
+pub struct Sink(Arc<std::sync::Mutex<Vec<u8>>>);
+
+impl Sink {
+    /// Everything written so far.
+    pub fn take(&self) -> Vec<u8> {
+        std::mem::take(
+            &mut *self
+                .0
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner),
+        )
+    }
+}
+
+impl Write for Sink {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
 /// The simulated robot of `robot`: its servos mounted as configured, with the bus settings
 /// `nod config apply` would have written (baud rate, Return Delay Time).
 pub fn world_for(robot: &Robot) -> Result<World> {

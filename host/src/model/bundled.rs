@@ -11,6 +11,9 @@ const DEFAULT_JSON: &str = include_str!("../../../assets/model/nod-default.json"
 /// The live model (prosody bank without lookahead, linear readout) for `nod listen`.
 const LIVE_JSON: &str = include_str!("../../../assets/model/nod-live.json");
 
+/// The paper's 42-80-3 network on its own features, trained as the README says.
+const PAPER_JSON: &str = include_str!("../../../assets/model/nod-paper.json");
+
 /// Which bundled model a command falls back to when none is named.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Bundled {
@@ -18,6 +21,8 @@ pub enum Bundled {
     Default,
     /// For live audio: `nod listen`.
     Live,
+    /// The paper's network (`nod study make`'s `paper` method; elsewhere by its path).
+    Paper,
 }
 
 impl Bundled {
@@ -26,6 +31,7 @@ impl Bundled {
         let (json, name) = match self {
             Self::Default => (DEFAULT_JSON, "(bundled default model)"),
             Self::Live => (LIVE_JSON, "(bundled live model)"),
+            Self::Paper => (PAPER_JSON, "(bundled paper network)"),
         };
         Model::from_json(json, Path::new(name))
     }

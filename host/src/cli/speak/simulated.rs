@@ -3,7 +3,7 @@
 
 use super::{Args, clock, finish, report_audio, start_audio};
 use crate::cli::render::render;
-use crate::cli::sim::world_for;
+use crate::cli::sim::{Sink, world_for};
 use anyhow::Result;
 use nod::audio::playback::{Playback, WhenHeard};
 use nod::bus::bridge::Bridge;
@@ -14,27 +14,8 @@ use nod::robot::Robot;
 use nod_sim::faults::Faults;
 use nod_sim::render::Look;
 use nod_sim::server::{self, Server};
-use std::io::Write;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, Mutex};
-
-/// Telemetry collected in memory from the in-process simulator.
-#[derive(Clone, Default)]
-struct Sink(Arc<Mutex<Vec<u8>>>);
-
-impl Write for Sink {
-    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-        self.0
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .extend_from_slice(b);
-        Ok(b.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
 
 /// Speaks `input` on an in-process simulated head, directly or through the bridge firmware.
 pub(super) fn run_sim(
@@ -144,11 +125,7 @@ fn through_bridge(
 /// asked; then the run's outcome.
 fn outputs(args: &Args, input: &Path, sim: Server, sink: &Sink, outcome: Result<()>) -> Result<()> {
     sim.stop()?;
-    let telemetry = sink
-        .0
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-        .clone();
+    let telemetry = sink.take();
     if let Some(p) = &args.telemetry {
         nod::files::AtomicFile::write_whole(p, &telemetry)?;
     }

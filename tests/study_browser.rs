@@ -1,0 +1,364 @@
+//! A listening test end to end in a real browser: `nod study make` renders a small study
+//! (2 clips × 3 methods) with the simulated head, `nod study serve` serves it, headless
+//! Chromium (Debian's, through chromedriver and WebDriver) plays every video and clicks the
+//! ratings of three raters — one saving by download, one failing an attention check — and
+//! `nod study score` gives back what was clicked.
+
+mod support;
+
+use fantoccini::{Client, ClientBuilder, Locator};
+use nod::study::{KEY_PATH, Key, Kind};
+use serde_json::{Value, json};
+use std::io::BufRead;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A child process killed when the test ends, however it ends.
+struct Reaped(Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Where the test keeps its screenshots (target/test-artefacts/).
+fn artefacts() -> std::path::PathBuf {
+    let dir = support::root().join("target/test-artefacts");
+    std::fs::create_dir_all(&dir).expect("dir");
+    dir
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+/// What a rater clicks: ratings by method (the test knows the key; the page does not).
+fn ratings(rater: usize, kind: Kind, clip: usize, method: usize) -> (u8, u8) {
+    let natural = [[5u8, 4, 2], [4, 4, 1], [5, 3, 3]][rater - 1][method];
+    let natural = natural - u8::from(clip == 1 && natural > 1);
+    match (rater, kind) {
+        (_, Kind::OffSync) => (3, 1),
+        // Rater 2 rates the repeated video far from its first showing: dropped.
+        (2, Kind::Repeat) => (if natural > 3 { 1 } else { 5 }, 3),
+        _ => (natural, [5, 3, 2][method]),
+    }
+}
+
+async fn rate_all(
+    c: &Client,
+    url: &str,
+    key: &Key,
+    rater: usize,
+) -> Vec<(usize, usize, Kind, u8, u8)> {
+    c.goto(&format!("{url}?rater={rater}")).await.expect("page");
+    c.find(Locator::Id("start"))
+        .await
+        .expect("start")
+        .click()
+        .await
+        .expect("click");
+    let mut clicked = Vec::new();
+    for (i, code) in key.playlists[rater - 1].iter().enumerate() {
+        // The page shows this video (by its code only) and lets it be rated once it has
+        // played to its end.
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            let state = c
+                .execute(
+                    "const v = document.getElementById('clip');
+                     return [v.dataset.code, !document.querySelector('input[name=natural]').disabled,
+                             v.error ? v.error.code : 0, document.getElementById('progress').textContent];",
+                    vec![],
+                )
+                .await
+                .expect("state");
+            assert_eq!(state[2], json!(0), "video {code} cannot be played: {state}");
+            if state[0] == json!(code) && state[1] == json!(true) {
+                break;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "video {i} ({code}) never ended: {state}"
+            );
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        let v = key.video(code).expect("video");
+        let (natural, sync) = ratings(rater, v.kind, v.clip, v.method);
+        for (scale, value) in [("natural", natural), ("sync", sync)] {
+            let radio = format!("input[name={scale}][value='{value}']");
+            c.find(Locator::Css(&radio))
+                .await
+                .expect("radio")
+                .click()
+                .await
+                .expect("rate");
+        }
+        if rater == 1 && i == 1 {
+            let shot = c.screenshot().await.expect("screenshot");
+            std::fs::write(artefacts().join("study-rating.png"), shot).expect("png");
+        }
+        c.find(Locator::Id("next"))
+            .await
+            .expect("next")
+            .click()
+            .await
+            .expect("next");
+        clicked.push((v.clip, v.method, v.kind, natural, sync));
+    }
+    clicked
+}
+
+async fn wait_text(c: &Client, id: &str, want: &str) -> String {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let t = c
+            .find(Locator::Id(id))
+            .await
+            .expect(id)
+            .text()
+            .await
+            .expect("text");
+        if t.contains(want) {
+            return t;
+        }
+        assert!(Instant::now() < deadline, "#{id} says `{t}`, not `{want}`");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let corpus = dir.path().join("corpus");
+    std::fs::create_dir_all(&corpus).expect("dir");
+    support::corpus::synthetic_corpus(&corpus, true);
+    let study = dir.path().join("study");
+    let made = support::nod(&[
+        "study",
+        "make",
+        "--corpus",
+        corpus.to_str().expect("p"),
+        "--methods",
+        "real,default,wobbler",
+        "--clips",
+        "2",
+        "--seconds",
+        "2",
+        "--raters",
+        "3",
+        "--fast",
+        "--size",
+        "160x120",
+        "-o",
+        study.to_str().expect("p"),
+    ]);
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let key = Key::load(&study).expect("key");
+    assert_eq!(key.videos.len(), 1 + 6 + 2);
+    for v in &key.videos {
+        let mp4 = study.join("videos").join(format!("{}.mp4", v.code));
+        assert!(
+            std::fs::metadata(&mp4).expect("video").len() > 1000,
+            "{mp4:?}"
+        );
+    }
+    let page = std::fs::read_to_string(study.join("index.html")).expect("page");
+    assert!(
+        !page.contains("wobbler") && !page.contains("reversed"),
+        "the page names no method or clip"
+    );
+
+    let mut serve = Command::new(env!("CARGO_BIN_EXE_nod"))
+        .args(["study", "serve", study.to_str().expect("p"), "--port", "0"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("serve");
+    let mut line = String::new();
+    std::io::BufReader::new(serve.stdout.take().expect("stdout"))
+        .read_line(&mut line)
+        .expect("url");
+    let _serve = Reaped(serve);
+    let url = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .unwrap_or_else(|| panic!("no URL in `{line}`"))
+        .to_string();
+    // The key is not served; the videos are, with byte ranges.
+    let get = |path: &str, range: Option<&str>| {
+        let mut cmd = Command::new("curl");
+        cmd.args(["-s", "-o", "/dev/null", "-w", "%{http_code}"]);
+        if let Some(r) = range {
+            cmd.args(["-r", r]);
+        }
+        let out = cmd.arg(format!("{url}{path}")).output().expect("curl");
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    assert_eq!(get(KEY_PATH, None), "404");
+    assert_eq!(get("videos/../private/key.json", None), "404");
+    let first = &key.playlists[0][1];
+    assert_eq!(get(&format!("videos/{first}.mp4"), Some("0-99")), "206");
+
+    let port = free_port();
+    let driver = Command::new("chromedriver")
+        .arg(format!("--port={port}"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("chromedriver (scripts/setup installs chromium-driver)");
+    let _driver = Reaped(driver);
+    let downloads = dir.path().join("downloads");
+    std::fs::create_dir_all(&downloads).expect("dir");
+    let profile = dir.path().join("profile");
+    let caps = json!({
+        "goog:chromeOptions": {
+            "binary": "/usr/bin/chromium",
+            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                     "--no-first-run", "--disable-background-networking",
+                     "--disable-component-update", "--disable-sync", "--mute-audio",
+                     "--autoplay-policy=no-user-gesture-required",
+                     format!("--user-data-dir={}", profile.display())],
+            "prefs": {"download.default_directory": downloads.display().to_string(),
+                      "download.prompt_for_download": false}
+        }
+    });
+    let Value::Object(caps) = caps else {
+        unreachable!()
+    };
+    let webdriver = format!("http://127.0.0.1:{port}");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let c = loop {
+        match ClientBuilder::rustls()
+            .expect("tls")
+            .capabilities(caps.clone())
+            .connect(&webdriver)
+            .await
+        {
+            Ok(c) => break c,
+            Err(e) if Instant::now() < deadline => {
+                let _ = e;
+                tokio::time::sleep(Duration::from_millis(200)).await;
+            }
+            Err(e) => panic!("no WebDriver session: {e}"),
+        }
+    };
+
+    let mut clicks = Vec::new();
+    for rater in 1..=3 {
+        clicks.push(rate_all(&c, &url, &key, rater).await);
+        if rater == 3 {
+            // Rater 3 saves the file instead (as a rater of a study sent by mail would).
+            c.find(Locator::Id("download"))
+                .await
+                .expect("download")
+                .click()
+                .await
+                .expect("save");
+            wait_text(&c, "status", "Saved as").await;
+        } else {
+            wait_text(&c, "status", "Saved.").await;
+        }
+    }
+    let shot = c.screenshot().await.expect("screenshot");
+    std::fs::write(artefacts().join("study-done.png"), shot).expect("png");
+    c.close().await.expect("close");
+
+    // Rater 3's file, downloaded by the browser.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let downloaded = loop {
+        let found = std::fs::read_dir(&downloads)
+            .expect("downloads")
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .find(|p| p.extension().is_some_and(|x| x == "json"));
+        if let Some(p) = found {
+            break p;
+        }
+        assert!(Instant::now() < deadline, "no download in {downloads:?}");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let collected = |r: usize| study.join("answers").join(format!("rater-{r}.json"));
+    // Every rater's answers reached the server too; rater 3's download holds the same.
+    let parsed = |p: &Path| -> Value {
+        serde_json::from_slice(&std::fs::read(p).expect("answers")).expect("json")
+    };
+    assert!(collected(1).exists() && collected(2).exists());
+    assert_eq!(parsed(&downloaded), parsed(&collected(3)));
+    let scores = dir.path().join("scores.json");
+    let out = support::nod(&[
+        "study",
+        "score",
+        study.to_str().expect("p"),
+        collected(1).to_str().expect("p"),
+        collected(2).to_str().expect("p"),
+        downloaded.to_str().expect("p"),
+        "--json",
+        scores.to_str().expect("p"),
+    ]);
+    let said = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{said}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(said.contains("rater 2 dropped"), "{said}");
+    let v: Value = serde_json::from_slice(&std::fs::read(&scores).expect("scores")).expect("json");
+    assert_eq!(v["raters"], json!([1, 3]), "{said}");
+    // Per method, the mean of what raters 1 and 3 clicked for the rated videos.
+    for (m, name) in key.methods.iter().enumerate() {
+        let kept = clicks[0].iter().chain(&clicks[2]);
+        let rated: Vec<(f64, f64)> = kept
+            .filter(|x| x.1 == m && x.2 == Kind::Rated)
+            .map(|x| (f64::from(x.3), f64::from(x.4)))
+            .collect();
+        assert_eq!(rated.len(), 4, "2 raters × 2 clips");
+        let natural = rated.iter().map(|r| r.0).sum::<f64>() / 4.0;
+        let sync = rated.iter().map(|r| r.1).sum::<f64>() / 4.0;
+        let got = &v["methods"][m];
+        assert_eq!(got["method"], json!(name));
+        assert!(
+            (got["mos"][0].as_f64().expect("mos") - natural).abs() < 1e-12,
+            "{said}"
+        );
+        assert!(
+            (got["mos"][1].as_f64().expect("mos") - sync).abs() < 1e-12,
+            "{said}"
+        );
+    }
+    // A second copy of rater 1's answers is refused by the server.
+    let body = std::fs::read(collected(1)).expect("answers");
+    let resend = Command::new("curl")
+        .args([
+            "-s",
+            "-w",
+            " %{http_code}",
+            "-X",
+            "POST",
+            "--data-binary",
+            "@-",
+        ])
+        .arg(format!("{url}answers"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .and_then(|mut child| {
+            use std::io::Write;
+            child.stdin.take().expect("stdin").write_all(&body)?;
+            child.wait_with_output()
+        })
+        .expect("curl");
+    let reply = String::from_utf8_lossy(&resend.stdout).to_string();
+    assert!(
+        reply.ends_with("409") && reply.contains("already saved"),
+        "{reply}"
+    );
+}
