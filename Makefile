@@ -4,7 +4,7 @@ SHELL := /bin/bash
 CARGO ?= cargo
 SAMPLE := assets/speech/arctic_a0007.wav
 
-.PHONY: run test setup lint robot-build firmware unit fuzz reference-check bench
+.PHONY: run test setup lint robot-build firmware unit python fuzz reference-check bench
 
 ## The main job: the bundled speech moves the simulated head (features → network → shaper →
 ## Dynamixel bus on a pty → MuJoCo), in real time, and a video of it with the speech. The build
@@ -14,7 +14,7 @@ run: setup
 
 ## Every test: formatting, lints, no_std build, the robot build, unit, property and integration
 ## tests. The workspace builds with the simulated head (cargo feature `sim`).
-test: setup lint robot-build firmware unit fuzz
+test: setup lint robot-build firmware unit python fuzz
 
 setup:
 	@scripts/setup
@@ -55,6 +55,11 @@ unit:
 	$(CARGO) test --manifest-path vendor/dynamixel2/Cargo.toml --release --lib --target-dir target
 	# tests/speak.rs's hardware twins, through `nod sim`'s pty as through a robot's port.
 	scripts/hardware_twins_on_sim
+
+## nod for Python (python/, installed into .venv by the set-up): pytest against the `nod`
+## binary the unit tests built and the simulated head.
+python:
+	NOD_BIN=$(CURDIR)/target/release/nod .venv/bin/python -m pytest -q python/tests
 
 ## Coverage-guided fuzzing of every parser and decoder, 7 s per target (49 s in all).
 fuzz:

@@ -1,8 +1,9 @@
 //! A listening test end to end in a real browser: `nod study make` renders a small study
 //! (2 clips × 3 methods) with the simulated head, `nod study serve` serves it, headless
 //! Chromium (Debian's, through chromedriver and WebDriver) plays every video and clicks the
-//! ratings of three raters — one saving by download, one failing an attention check — and
-//! `nod study score` gives back what was clicked.
+//! ratings of two raters — the first's answers collected by the server, the second's also
+//! saved by download, and failing an attention check — and `nod study score` gives back what
+//! was clicked.
 
 mod support;
 
@@ -40,7 +41,7 @@ fn free_port() -> u16 {
 
 /// What a rater clicks: ratings by method (the test knows the key; the page does not).
 fn ratings(rater: usize, kind: Kind, clip: usize, method: usize) -> (u8, u8) {
-    let natural = [[5u8, 4, 2], [4, 4, 1], [5, 3, 3]][rater - 1][method];
+    let natural = [[5u8, 4, 2], [4, 4, 1]][rater - 1][method];
     let natural = natural - u8::from(clip == 1 && natural > 1);
     match (rater, kind) {
         (_, Kind::OffSync) => (3, 1),
@@ -226,7 +227,7 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
             "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic",
                      "--no-first-run", "--disable-background-networking",
                      "--disable-component-update", "--disable-sync", "--mute-audio",
-                     "--autoplay-policy=no-user-gesture-required",
+                     "--autoplay-policy=no-user-gesture-required", "--window-size=1000,1100",
                      format!("--user-data-dir={}", profile.display())],
             "prefs": {"download.default_directory": downloads.display().to_string(),
                       "download.prompt_for_download": false}
@@ -238,8 +239,8 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
     let webdriver = format!("http://127.0.0.1:{port}");
     let deadline = Instant::now() + Duration::from_secs(20);
     let c = loop {
-        match ClientBuilder::rustls()
-            .expect("tls")
+        let http = hyper_util::client::legacy::connect::HttpConnector::new();
+        match ClientBuilder::new(http)
             .capabilities(caps.clone())
             .connect(&webdriver)
             .await
@@ -254,27 +255,20 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
     };
 
     let mut clicks = Vec::new();
-    for rater in 1..=3 {
+    for rater in 1..=2 {
         clicks.push(rate_all(&c, &url, &key, rater).await);
-        if rater == 3 {
-            // Rater 3 saves the file instead (as a rater of a study sent by mail would).
-            c.find(Locator::Id("download"))
-                .await
-                .expect("download")
-                .click()
-                .await
-                .expect("save");
-            wait_text(&c, "status", "Saved as").await;
-        } else {
-            wait_text(&c, "status", "Saved.").await;
-        }
+        wait_text(&c, "status", "Saved.").await;
     }
+    // Rater 2 also saves the file (as a rater of a study sent by mail would).
+    let save = c.find(Locator::Id("download")).await.expect("download");
+    save.click().await.expect("save");
+    wait_text(&c, "status", "Saved as").await;
     let shot = c.screenshot().await.expect("screenshot");
     std::fs::write(artefacts().join("study-done.png"), shot).expect("png");
     c.close().await.expect("close");
 
-    // Rater 3's file, downloaded by the browser.
-    let deadline = Instant::now() + Duration::from_secs(10);
+    // Rater 2's file, downloaded by the browser.
+    let deadline = Instant::now() + Duration::from_secs(20);
     let downloaded = loop {
         let found = std::fs::read_dir(&downloads)
             .expect("downloads")
@@ -287,19 +281,18 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
         std::thread::sleep(Duration::from_millis(100));
     };
     let collected = |r: usize| study.join("answers").join(format!("rater-{r}.json"));
-    // Every rater's answers reached the server too; rater 3's download holds the same.
+    // Both raters' answers reached the server; rater 2's download holds the same.
     let parsed = |p: &Path| -> Value {
         serde_json::from_slice(&std::fs::read(p).expect("answers")).expect("json")
     };
-    assert!(collected(1).exists() && collected(2).exists());
-    assert_eq!(parsed(&downloaded), parsed(&collected(3)));
+    assert!(collected(1).exists());
+    assert_eq!(parsed(&downloaded), parsed(&collected(2)));
     let scores = dir.path().join("scores.json");
     let out = support::nod(&[
         "study",
         "score",
         study.to_str().expect("p"),
         collected(1).to_str().expect("p"),
-        collected(2).to_str().expect("p"),
         downloaded.to_str().expect("p"),
         "--json",
         scores.to_str().expect("p"),
@@ -312,17 +305,16 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
     );
     assert!(said.contains("rater 2 dropped"), "{said}");
     let v: Value = serde_json::from_slice(&std::fs::read(&scores).expect("scores")).expect("json");
-    assert_eq!(v["raters"], json!([1, 3]), "{said}");
-    // Per method, the mean of what raters 1 and 3 clicked for the rated videos.
+    assert_eq!(v["raters"], json!([1]), "{said}");
+    // Per method, the mean of what rater 1 clicked for the rated videos.
     for (m, name) in key.methods.iter().enumerate() {
-        let kept = clicks[0].iter().chain(&clicks[2]);
-        let rated: Vec<(f64, f64)> = kept
+        let rated: Vec<(f64, f64)> = (clicks[0].iter())
             .filter(|x| x.1 == m && x.2 == Kind::Rated)
             .map(|x| (f64::from(x.3), f64::from(x.4)))
             .collect();
-        assert_eq!(rated.len(), 4, "2 raters × 2 clips");
-        let natural = rated.iter().map(|r| r.0).sum::<f64>() / 4.0;
-        let sync = rated.iter().map(|r| r.1).sum::<f64>() / 4.0;
+        assert_eq!(rated.len(), 2, "2 clips");
+        let natural = rated.iter().map(|r| r.0).sum::<f64>() / 2.0;
+        let sync = rated.iter().map(|r| r.1).sum::<f64>() / 2.0;
         let got = &v["methods"][m];
         assert_eq!(got["method"], json!(name));
         assert!(

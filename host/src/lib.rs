@@ -18,6 +18,8 @@ pub mod motion;
 pub mod pipeline;
 pub mod plot;
 pub mod robot;
+#[cfg(feature = "sim")]
+pub mod simulated;
 pub mod study;
 
 /// In this crate's unit tests, allocation inside `assert_no_alloc` scopes panics: the audio

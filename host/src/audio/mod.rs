@@ -119,6 +119,18 @@ pub enum AudioError {
     },
 }
 
+/// Mono samples at `rate_hz` as the 16 kHz the features take, through the resampler a WAV file
+/// of those samples goes through (it works in fixed blocks, so the result is the same however
+/// the input was cut): the same features as the file would give.
+pub fn to_model_rate(mono: &[f32], rate_hz: u32) -> Result<Vec<f32>, AudioError> {
+    let mut resampler = Resampler::new(rate_hz)?;
+    let mut out =
+        Vec::with_capacity(mono.len() * MODEL_RATE_HZ as usize / rate_hz.max(1) as usize + 1);
+    resampler.push(mono, &mut out)?;
+    resampler.finish(&mut out)?;
+    Ok(out)
+}
+
 /// A WAV file delivered as 16 kHz mono chunks.
 pub struct SpeechFile {
     reader: WavReader,

@@ -8,6 +8,7 @@ pub mod bridge;
 pub mod bridged;
 pub mod control;
 mod error;
+pub mod jog;
 pub mod port;
 pub mod servos;
 mod transfer;

@@ -146,7 +146,8 @@ pub fn open_head(robot: &Robot, dest: &Destination, lockstep: bool) -> Result<He
         }
         (Destination::Sim, Link::Bridge) => {
             eprintln!(
-                "nod: --sim drives the simulated head directly, not through robot.toml's bridge                  (`nod sim --bridge` puts the firmware in between)"
+                "nod: --sim drives the simulated head directly, not through robot.toml's bridge \
+                 (`nod sim --bridge` puts the firmware in between)"
             );
             open_direct(robot, dest, lockstep)
         }

@@ -13,7 +13,6 @@ use nod::motion::Trajectory;
 use nod::robot::{Link, Robot};
 use nod_core::Axis;
 use nod_core::link::{Mode, ToBridge};
-use nod_core::shaper::{self, Idle, Shaper};
 use nod_core::units::Degrees;
 use std::time::{Duration, Instant};
 
@@ -55,34 +54,19 @@ pub fn run(args: &Args) -> Result<()> {
     // A simulated head runs in lockstep: each goal packet is one control period.
     let mut c = connect(&robot, &dest, true)?;
     c.servos.check_ready()?;
-    let (present, _) = c.servos.present()?;
     let joints = robot.shaper.joints;
-    let here: [Degrees; 3] = std::array::from_fn(|k| joints[k].to_degrees(present[k]));
+    let here = nod::bus::jog::present(&mut c.servos)?;
     let target = target_of(args, &robot, i, here[i]);
-    let cfg = jog_config(&robot);
-    let mut shaper = Shaper::new(cfg);
-    let dt = f64::from(shaper.dt());
-    c.servos.write_goals(present, [true; 3])?;
-    let ids = joints.map(|j| j.id);
-    c.servos.set_torque(&ids, true)?;
-    shaper.start(0.0, here);
-    let mut goal = here;
-    goal[i] = target;
-    let start = Instant::now();
-    let limit_s = f64::from(cfg.ease_s) + 10.0;
-    for k in 1.. {
-        let t = k as f64 * dt;
-        let o = shaper.step(t as f32, goal, true);
-        let ticks = std::array::from_fn(|k| joints[k].to_ticks(o.setpoint[k]));
-        c.servos.write_goals(ticks, [true; 3])?;
-        if (o.setpoint[i].0 - target.0).abs() < 0.05 || t > limit_s {
-            break;
-        }
-        if !c.is_lockstep() {
-            let due = start + Duration::from_secs_f64(t);
-            std::thread::sleep(due.saturating_duration_since(Instant::now()));
-        }
-    }
+    let paced = !c.is_lockstep();
+    nod::bus::jog::move_to(
+        &mut c.servos,
+        &robot,
+        |mut goal| {
+            goal[i] = target;
+            goal
+        },
+        paced,
+    )?;
     // Let the servo settle, then report where it is.
     c.settle(SETTLE);
     let (now, _) = c.servos.present()?;
@@ -121,20 +105,6 @@ fn target_of(args: &Args, robot: &Robot, i: usize, here: Degrees) -> Degrees {
     target
 }
 
-/// The shaper without smoothing or idle motion, easing in from the present pose: the same
-/// limits as speech, no jump.
-fn jog_config(robot: &Robot) -> shaper::Config {
-    let mut cfg = robot.shaper;
-    cfg.idle = Idle {
-        enabled: false,
-        ..cfg.idle
-    };
-    cfg.smoothing_s = 0.0;
-    cfg.gain = [1.0; 3];
-    cfg.neutral = [Degrees(0.0); 3];
-    cfg
-}
-
 /// Prints where joint `i` is (and its ticks, when read directly), and how far past its limit.
 fn report(robot: &Robot, i: usize, at: Degrees, ticks: Option<i32>, target: Degrees) {
     let axis = Axis::ALL[i];
@@ -159,7 +129,7 @@ fn report(robot: &Robot, i: usize, at: Degrees, ticks: Option<i32>, target: Degr
 /// settled, reports, then asks the bridge to ease to neutral.
 fn jog_bridged(args: &Args, robot: &Robot, port: &str, i: usize) -> Result<()> {
     let mut link = Bridge::open(port, robot.bus.baud_rate)?;
-    let plan_cfg = jog_config(robot);
+    let plan_cfg = nod::bus::jog::config(robot);
     let empty = Trajectory::default();
     let plan = Plan {
         shaper: plan_cfg,
@@ -201,7 +171,8 @@ fn jog_bridged(args: &Args, robot: &Robot, port: &str, i: usize) -> Result<()> {
     report(robot, i, Degrees(at), None, target);
     link.send(&ToBridge::Stop)?;
     eprintln!(
-        "nod jog: through the bridge, the head eases back to neutral when nod lets go (a bridge          holds no pose for a host that went away)"
+        "nod jog: through the bridge, the head eases back to neutral when nod lets go (a bridge \
+         holds no pose for a host that went away)"
     );
     link.wait_for(
         Duration::from_secs_f64(f64::from(plan_cfg.ease_s) * 2.0 + 2.0),

@@ -5,10 +5,9 @@
 //! bus, and the path printed is the bridge's link: nod → link → firmware → bus → MuJoCo.
 
 use anyhow::{Context, Result};
-use nod::robot::{BAUD_RATES, Robot};
+use nod::robot::Robot;
 use nod_sim::faults::Faults;
 use nod_sim::server::{Clock, Options, Server};
-use nod_sim::table::addr;
 use nod_sim::world::World;
 use std::io::Write;
 use std::path::PathBuf;
@@ -83,24 +82,9 @@ impl Write for Sink {
     }
 }
 
-/// The simulated robot of `robot`: its servos mounted as configured, with the bus settings
-/// `nod config apply` would have written (baud rate, Return Delay Time).
+/// The simulated robot of `robot` ([`nod::simulated::world_for`]).
 pub fn world_for(robot: &Robot) -> Result<World> {
-    let mut world = World::new(robot.shaper.joints).context("loading the simulated head")?;
-    let baud_register = BAUD_RATES
-        .iter()
-        .position(|&b| b == robot.bus.baud_rate)
-        .unwrap_or(3) as i64;
-    for j in &robot.shaper.joints {
-        if let Some(s) = world.bus_mut().servo_mut(j.id) {
-            s.set(addr::BAUD_RATE, baud_register);
-            s.set(
-                addr::RETURN_DELAY_TIME,
-                i64::from(robot.bus.return_delay_time_us / 2),
-            );
-        }
-    }
-    Ok(world)
+    nod::simulated::world_for(robot).context("loading the simulated head")
 }
 
 /// Runs the command.

@@ -1,0 +1,141 @@
+"""nod for Python against the nod command line and the simulated head (`make test` runs this
+with the package built and installed into .venv by scripts/setup)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import pathlib
+import subprocess
+import threading
+import _thread
+
+import numpy as np
+import pytest
+
+import nod
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+WAV = ROOT / "assets" / "speech" / "arctic_a0007.wav"
+NOD = os.environ.get("NOD_BIN", str(ROOT / "target" / "release" / "nod"))
+
+
+def cli(*args: str) -> list[list[str]]:
+    out = subprocess.run([NOD, *args], check=True, capture_output=True, text=True).stdout
+    return list(csv.reader(io.StringIO(out)))[1:]
+
+
+def speech() -> tuple[np.ndarray, int]:
+    return nod._nod.read_wav(str(WAV))
+
+
+def test_features_are_bit_identical_to_nod_features():
+    samples, rate = speech()
+    ours = nod.features(samples, rate)
+    theirs = np.array([[np.float32(v) for v in row[1:]] for row in cli("features", str(WAV))])
+    assert ours.dtype == np.float32 and ours.shape == theirs.shape and ours.shape[1] == 42
+    # `nod features` prints the shortest text that reads back as the same float32.
+    assert np.array_equal(ours, theirs)
+
+
+def test_predictions_are_the_clis_to_its_printed_digits():
+    samples, rate = speech()
+    for model, flags in [(None, []), (nod.Model.bundled("paper"),
+                                      ["--model", str(ROOT / "assets/model/nod-paper.json")])]:
+        ours = nod.predict(samples, rate, model)
+        theirs = cli("predict", str(WAV), *flags)
+        assert ours.shape == (len(theirs), 3)
+        # The same float32 values formatted as nod does ({:.4}: correctly rounded, as %.4f).
+        assert [[f"{v:.4f}" for v in row] for row in ours.tolist()] == [r[1:] for r in theirs]
+        assert np.std(ours[:, 0]) > 0.1, "the head moves"
+
+
+def test_int16_samples_are_read_as_a_wav_reads_them():
+    samples, rate = speech()
+    as_int = np.round(samples * 32768.0).clip(-32768, 32767).astype(np.int16)
+    assert np.array_equal(nod.features(as_int, rate), nod.features(samples, rate))
+
+
+def test_a_model_file_loads_and_a_bad_one_is_a_clear_error(tmp_path):
+    m = nod.Model.load(str(ROOT / "assets/model/nod-live.json"))
+    assert m.kind == "network"
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    with pytest.raises(nod.NodError, match="bad.json"):
+        nod.Model.load(str(bad))
+    with pytest.raises(nod.NodError):
+        nod.Model.load(str(tmp_path / "missing.json"))
+    with pytest.raises(ValueError, match="default, live or paper"):
+        nod.Model.bundled("best")
+
+
+def test_bad_input_raises_with_the_reason():
+    samples, rate = speech()
+    with pytest.raises(ValueError, match="1-D"):
+        nod.features(np.zeros((10, 2), np.float32), 16000)
+    with pytest.raises(ValueError, match="8000..=384000"):
+        nod.predict(samples, 100)
+    with pytest.raises(ValueError, match="finite"):
+        nod.predict(np.array([0.0, math.nan], np.float32), 16000)
+    with pytest.raises(ValueError, match="float or int16"):
+        nod.features(np.array(["a"]), 16000)
+    with pytest.raises(ValueError, match="sim=True"):
+        nod.Head()
+    with pytest.raises(nod.NodError, match="no-such.toml"):
+        nod.Head(robot="no-such.toml")
+
+
+def test_a_simulated_head_speaks_jogs_and_returns_to_neutral():
+    with nod.Head(sim=True) as head:
+        s = head.speak(str(WAV), audio=False)
+        assert s["setpoints"] > 300 and not s["interrupted"]
+        assert max(s["peak_deg"]) > 1.0, f"the head moved: {s}"
+        went = head.jog("yaw", 12.0)
+        assert went == 12.0
+        assert abs(head.present()[1] - 12.0) < 1.0
+        assert head.jog("pitch", 500.0) < 500.0, "clamped to the joint's limit"
+        head.neutral()
+        assert all(abs(a) < 1.5 for a in head.present()), head.present()
+        with pytest.raises(ValueError, match="pitch, yaw or roll"):
+            head.jog("nose", 1.0)
+    with pytest.raises(nod.NodError, match="closed"):
+        head.present()
+
+
+def test_an_interrupted_speech_leaves_the_head_eased_to_neutral():
+    samples, rate = speech()
+    with nod.Head(sim=True) as head:
+        # Ctrl-C 1.5 s into the sentence, as a user's would arrive.
+        timer = threading.Timer(1.5, _thread.interrupt_main)
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            head.speak(samples, rate, audio=False)
+        timer.cancel()
+        # Eased to neutral: within the gravity sag a held pitch shows (sim/README.md).
+        assert all(abs(a) < 2.0 for a in head.present()), head.present()
+
+
+def test_chunks_of_any_size_move_the_head_as_one_feed():
+    samples, rate = speech()
+    # 22.05 kHz, as many TTS engines produce.
+    t = np.arange(int(len(samples) * 22050 / rate)) / 22050
+    resampled = np.interp(t, np.arange(len(samples)) / rate, samples).astype(np.float32)
+
+    def listen(chunks):
+        with nod.Head(sim=True) as head:
+            listener = nod.Listener(head, rate=22050)
+            assert listener.latency_ms >= 0.0
+            for c in chunks:
+                listener.feed(c)
+            summary = listener.close()
+            assert summary["setpoints"] > 100
+            return listener.predictions()
+
+    whole = listen([resampled])
+    rng = np.random.default_rng(7)
+    cuts = np.sort(rng.integers(0, len(resampled), 40))
+    pieces = listen(np.split(resampled, cuts))
+    assert whole.shape[0] > 300
+    assert np.array_equal(whole, pieces)
