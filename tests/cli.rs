@@ -204,3 +204,60 @@ fn other_rates_and_8_bit_are_resampled_to_the_same_features() {
         );
     }
 }
+
+/// Reads a `.npy` of float64 (frames × columns) as nod writes it.
+fn read_npy(path: &std::path::Path) -> ndarray::Array2<f64> {
+    ndarray_npy::read_npy(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn numpy_outputs_hold_the_same_numbers_as_the_csv_under_the_same_names() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let wav = sample_wav();
+    let w = wav.to_str().expect("path");
+    let (header, rows) = features_of(&wav, false);
+    let npy = dir.path().join("f.npy");
+    let npz = dir.path().join("f.npz");
+    for out in [&npy, &npz] {
+        let r = nod(&["features", w, "-o", out.to_str().expect("path")]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    }
+    let table = read_npy(&npy);
+    assert_eq!(table.dim(), (rows.len(), header.len()));
+    for (row, got) in rows.iter().zip(table.rows()) {
+        assert!((row[0] - got[0]).abs() < 1e-4, "time");
+        // Every feature the exact f32 the CSV spells.
+        for (v, g) in row[1..].iter().zip(got.iter().skip(1)) {
+            assert_eq!(*v as f32, *g as f32);
+            assert_eq!(f64::from(*g as f32), *g, "stored as that f32's value");
+        }
+    }
+    let mut z = ndarray_npy::NpzReader::new(std::fs::File::open(&npz).expect("npz")).expect("zip");
+    let mut names = z.names().expect("names");
+    names.sort();
+    let mut want = header.clone();
+    want.sort();
+    assert_eq!(names, want);
+    let c1: ndarray::Array1<f64> = z.by_name("c1").expect("c1");
+    assert_eq!(c1, table.column(1));
+
+    // Predictions: the CSV's 4 decimals of the same values.
+    let traj = dir.path().join("t.npy");
+    let r = nod(&["predict", w, "-o", traj.to_str().expect("path")]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let csv = nod(&["predict", w]);
+    let (h, csv_rows) = parse_csv(&String::from_utf8(csv.stdout).expect("utf-8"));
+    assert_eq!(h, ["time_s", "pitch_deg", "yaw_deg", "roll_deg"]);
+    let t = read_npy(&traj);
+    assert_eq!(t.nrows(), csv_rows.len());
+    for (row, got) in csv_rows.iter().zip(t.rows()) {
+        for (v, g) in row.iter().zip(got.iter()) {
+            assert!((v - g).abs() <= 0.5e-4 + 1e-9, "{v} vs {g}");
+        }
+    }
+    // A folder that does not exist: refused before any work, nothing written.
+    let bad = dir.path().join("no/such/f.npy");
+    let r = nod(&["features", w, "-o", bad.to_str().expect("path")]);
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("no/such"));
+}

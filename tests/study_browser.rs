@@ -11,15 +11,19 @@ use fantoccini::{Client, ClientBuilder, Locator};
 use nod::study::{KEY_PATH, Key, Kind};
 use serde_json::{Value, json};
 use std::io::BufRead;
+use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// A child process killed when the test ends, however it ends.
+/// A child process, and what it started, killed when the test ends, however it ends (it
+/// leads a process group of its own: chromedriver's Chromium goes with it).
 struct Reaped(Child);
 
 impl Drop for Reaped {
     fn drop(&mut self) {
+        let group = format!("-{}", self.0.id());
+        let _ = Command::new("kill").args(["-KILL", "--", &group]).status();
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
@@ -181,6 +185,7 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
 
     let mut serve = Command::new(env!("CARGO_BIN_EXE_nod"))
         .args(["study", "serve", study.to_str().expect("p"), "--port", "0"])
+        .process_group(0)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -213,6 +218,7 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
     let port = free_port();
     let driver = Command::new("chromedriver")
         .arg(format!("--port={port}"))
+        .process_group(0)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()

@@ -139,3 +139,19 @@ def test_chunks_of_any_size_move_the_head_as_one_feed():
     pieces = listen(np.split(resampled, cuts))
     assert whole.shape[0] > 300
     assert np.array_equal(whole, pieces)
+
+
+def test_nod_features_numpy_files_load_in_numpy_as_the_package_gives_them(tmp_path):
+    samples, rate = speech()
+    ours = nod.features(samples, rate)
+    npy, npz = tmp_path / "f.npy", tmp_path / "f.npz"
+    for out in (npy, npz):
+        subprocess.run([NOD, "features", str(WAV), "-o", str(out)], check=True, capture_output=True)
+    table = np.load(npy)
+    assert table.dtype == np.float64 and table.shape == (ours.shape[0], 43)
+    assert np.array_equal(table[:, 1:].astype(np.float32), ours)
+    z = np.load(npz)
+    assert z.files[0] == "time_s" and len(z.files) == 43
+    assert np.array_equal(z["c1"].astype(np.float32), ours[:, 0])
+    assert np.array_equal(z["dd_log_f0"].astype(np.float32), ours[:, 41])
+    assert np.allclose(z["time_s"], table[:, 0])

@@ -1,11 +1,10 @@
-//! `nod features IN.wav [-o OUT.csv] [--raw]`.
+//! `nod features IN.wav [-o OUT.csv|OUT.npy|OUT.npz] [--raw]`.
 
 use super::feature_set::FeatureSet;
-use super::output::Output;
+use super::table::{Cell, Table};
 use anyhow::{Context, Result};
 use nod::audio::SpeechFile;
 use nod::features::{FeatureStream, Frame, FrontEnd, feature_names};
-use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -14,7 +13,8 @@ use std::time::Instant;
 pub struct Args {
     /// Input WAV file (any rate, any channel count, 8/16/24/32-bit PCM or 32-bit float).
     input: PathBuf,
-    /// Output CSV (standard output if omitted).
+    /// Output: CSV, or NumPy by the extension (.npy: frames × columns; .npz: one array per
+    /// column, named as the CSV header). Standard output (CSV) if omitted.
     #[arg(short, long)]
     output: Option<PathBuf>,
     /// Write `time_s,c1..c12,log_energy,f0_hz,voiced` (unsmoothed, F0 0 where unvoiced)
@@ -32,16 +32,16 @@ pub fn run(args: &Args) -> Result<()> {
     let started = Instant::now();
     let mut file = SpeechFile::open(&args.input)?;
     let mut stream = FeatureStream::new(&args.features.config())?;
-    let mut out = Output::create(args.output.as_deref())?;
-    let w = out.writer();
-    write_header(w, args.raw, args.features)?;
+    let mut table = Table::create(args.output.as_deref(), header(args.raw, args.features))?;
     let mut chunk = Vec::new();
     let (mut frames, mut voiced) = (0u64, 0u64);
-    let mut emit = |stream: &mut FeatureStream, w: &mut dyn Write| -> Result<()> {
+    let mut cells = Vec::with_capacity(64);
+    let mut emit = |stream: &mut FeatureStream, table: &mut Table| -> Result<()> {
         while let Some(f) = stream.pop() {
             frames += 1;
             voiced += u64::from(f.voiced);
-            write_frame(w, &f, args.raw)?;
+            row(&mut cells, &f, args.raw);
+            table.row(&cells)?;
         }
         Ok(())
     };
@@ -52,11 +52,11 @@ pub fn run(args: &Args) -> Result<()> {
             .push(&chunk)
             .with_context(|| format!("{}: at 16 kHz sample {at}", args.input.display()))?;
         samples += chunk.len() as u64;
-        emit(&mut stream, w)?;
+        emit(&mut stream, &mut table)?;
     }
     stream.finish();
-    emit(&mut stream, w)?;
-    out.commit()?;
+    emit(&mut stream, &mut table)?;
+    table.commit()?;
     eprintln!(
         "nod: {}: {:.2} s of audio, {frames} frames, {:.0} % voiced, {:.3} s",
         args.input.display(),
@@ -71,39 +71,34 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-fn write_header(w: &mut dyn Write, raw: bool, set: FeatureSet) -> Result<()> {
+/// The columns: time, then the 12 MFCC, energy, F0 and voicing (`raw`) or the front end's
+/// features.
+fn header(raw: bool, set: FeatureSet) -> Vec<String> {
+    let mut names = vec!["time_s".to_string()];
     if raw {
-        write!(w, "time_s")?;
-        for i in 1..=12 {
-            write!(w, ",c{i}")?;
-        }
-        writeln!(w, ",log_energy,f0_hz,voiced")?;
+        names.extend((1..=12).map(|i| format!("c{i}")));
+        names.extend(["log_energy", "f0_hz", "voiced"].map(String::from));
     } else {
-        write!(w, "time_s")?;
-        let names: Vec<String> = match set.config().front_end {
-            FrontEnd::Paper => feature_names().to_vec(),
-            FrontEnd::Prosody => nod::features::prosody::feature_names().collect(),
-        };
-        for name in names {
-            write!(w, ",{name}")?;
+        match set.config().front_end {
+            FrontEnd::Paper => names.extend(feature_names()),
+            FrontEnd::Prosody => names.extend(nod::features::prosody::feature_names()),
         }
-        writeln!(w)?;
     }
-    Ok(())
+    names
 }
 
-fn write_frame(w: &mut dyn Write, f: &Frame, raw: bool) -> Result<()> {
-    write!(w, "{:.4}", f.time_s())?;
+/// A frame's cells, in [`header`]'s order.
+fn row(cells: &mut Vec<Cell>, f: &Frame, raw: bool) {
+    cells.clear();
+    cells.push(Cell::Time(f.time_s()));
     if raw {
-        for c in f.mfcc {
-            write!(w, ",{c}")?;
-        }
-        writeln!(w, ",{},{},{}", f.log_energy, f.f0_hz, u8::from(f.voiced))?;
+        cells.extend(f.mfcc.iter().map(|&c| Cell::F32(c)));
+        cells.extend([
+            Cell::F32(f.log_energy),
+            Cell::F32(f.f0_hz),
+            Cell::Int(i64::from(f.voiced)),
+        ]);
     } else {
-        for v in f.features {
-            write!(w, ",{v}")?;
-        }
-        writeln!(w)?;
+        cells.extend(f.features.iter().map(|&v| Cell::F32(v)));
     }
-    Ok(())
 }

@@ -2,6 +2,7 @@
 //! for tuning servo limits — how shaping and the limits change a trajectory.
 
 use super::output::Output;
+use super::table::{ANGLE_COLUMNS, Cell, Table};
 use anyhow::Result;
 use nod::motion::{report, shape};
 use nod::pipeline;
@@ -24,7 +25,8 @@ pub struct Args {
     /// Model for WAV input (default: the bundled model).
     #[arg(long)]
     model: Option<PathBuf>,
-    /// Write the shaped setpoints here (`time_s,pitch_deg,yaw_deg,roll_deg`, control rate).
+    /// Write the shaped setpoints here (`time_s,pitch_deg,yaw_deg,roll_deg`, control rate):
+    /// CSV, or NumPy by the extension (.npy, .npz).
     #[arg(short, long)]
     output: Option<PathBuf>,
     /// Draw raw against shaped angles per axis, with the limits, into this PNG.
@@ -66,13 +68,17 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
     if let Some(path) = &args.output {
-        let mut out = Output::create(Some(path))?;
-        let w = out.writer();
-        writeln!(w, "time_s,pitch_deg,yaw_deg,roll_deg")?;
+        let mut table = Table::create(Some(path), ANGLE_COLUMNS.map(String::from).to_vec())?;
         for (t, s) in shaped.time_s.iter().zip(&shaped.setpoints) {
-            writeln!(w, "{t:.4},{:.4},{:.4},{:.4}", s[0], s[1], s[2])?;
+            let row = [
+                Cell::Time(*t),
+                Cell::Fixed4(s[0]),
+                Cell::Fixed4(s[1]),
+                Cell::Fixed4(s[2]),
+            ];
+            table.row(&row)?;
         }
-        out.commit()?;
+        table.commit()?;
     }
     if let Some(path) = &args.json {
         let axes: serde_json::Map<String, serde_json::Value> = Axis::ALL

@@ -22,6 +22,7 @@ mod scan;
 mod sim;
 mod speak;
 mod study;
+mod table;
 mod train;
 
 use clap::{Parser, Subcommand};

@@ -1,6 +1,6 @@
-//! `nod predict IN.wav [--model M] [-o TRAJ.csv]`: head angles at 100 Hz.
+//! `nod predict IN.wav [--model M] [-o TRAJ.csv|TRAJ.npy|TRAJ.npz]`: head angles at 100 Hz.
 
-use super::output::Output;
+use super::table::{ANGLE_COLUMNS, Cell, Table};
 use anyhow::{Result, bail};
 use nod::audio::SpeechFile;
 use nod::features::{extract, frame_time_s};
@@ -15,7 +15,7 @@ pub struct Args {
     /// Model file, a network or a trajectory-HMM system (default: the bundled model).
     #[arg(long)]
     model: Option<PathBuf>,
-    /// Output CSV (standard output if omitted).
+    /// Output: CSV, or NumPy by the extension (.npy, .npz). Standard output (CSV) if omitted.
     #[arg(short, long)]
     output: Option<PathBuf>,
     /// The network's frame-wise output, without the model stage's output smoothing.
@@ -37,18 +37,18 @@ pub fn run(args: &Args) -> Result<()> {
         ),
         (m, false) => m.predict_smoothed(&features),
     };
-    let mut out = Output::create(args.output.as_deref())?;
-    let w = out.writer();
-    writeln!(w, "time_s,pitch_deg,yaw_deg,roll_deg")?;
+    let mut table = Table::create(
+        args.output.as_deref(),
+        ANGLE_COLUMNS.map(String::from).to_vec(),
+    )?;
     for (f, a) in frames.iter().zip(&angles) {
-        writeln!(
-            w,
-            "{:.4},{:.4},{:.4},{:.4}",
-            frame_time_s(f.index),
-            a[0],
-            a[1],
-            a[2]
-        )?;
+        let t = Cell::Time(frame_time_s(f.index));
+        table.row(&[
+            t,
+            Cell::Fixed4(a[0]),
+            Cell::Fixed4(a[1]),
+            Cell::Fixed4(a[2]),
+        ])?;
     }
-    out.commit()
+    table.commit()
 }
