@@ -130,6 +130,16 @@ fn features<'py>(
     PyArray2::from_vec2(py, &v).map_err(err)
 }
 
+/// The model given, or the bundled default (for files).
+fn model_or_default(model: Option<&Model>) -> PyResult<std::borrow::Cow<'_, Predictor>> {
+    match model {
+        Some(m) => Ok(std::borrow::Cow::Borrowed(&m.inner)),
+        None => (Bundled::Default.model())
+            .map(|m| std::borrow::Cow::Owned(Predictor::Network(m)))
+            .map_err(err),
+    }
+}
+
 fn trajectory(py: Python<'_>, model: &Predictor, audio: &[f32]) -> PyResult<Trajectory> {
     py.detach(|| nod::pipeline::predict(model, audio))
         .map_err(err)
@@ -146,18 +156,7 @@ fn predict<'py>(
     model: Option<&Model>,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let audio = speech(&samples, rate)?;
-    let fallback;
-    let m = match model {
-        Some(m) => &m.inner,
-        None => {
-            fallback = Bundled::Default
-                .model()
-                .map(Predictor::Network)
-                .map_err(err)?;
-            &fallback
-        }
-    };
-    let t = trajectory(py, m, &audio)?;
+    let t = trajectory(py, &*model_or_default(model)?, &audio)?;
     let v: Vec<Vec<f32>> = t.angles.iter().map(|a| a.to_vec()).collect();
     rows(py, &v)
 }
@@ -279,18 +278,7 @@ impl Head {
     ) -> PyResult<Py<PyAny>> {
         let mono = checked(&samples, rate)?.to_vec();
         let audio16 = nod::audio::to_model_rate(&mono, rate).map_err(err)?;
-        let fallback;
-        let m = match model {
-            Some(m) => &m.inner,
-            None => {
-                fallback = Bundled::Default
-                    .model()
-                    .map(Predictor::Network)
-                    .map_err(err)?;
-                &fallback
-            }
-        };
-        let t = trajectory(py, m, &audio16)?;
+        let t = trajectory(py, &*model_or_default(model)?, &audio16)?;
         let robot = self.robot.clone();
         let servos = self.servos()?;
         let stop = AtomicBool::new(false);
