@@ -40,15 +40,21 @@ def test_features_are_bit_identical_to_nod_features():
     assert np.array_equal(ours, theirs)
 
 
-def test_predictions_are_the_clis_to_its_printed_digits():
+def test_predictions_are_bit_identical_to_nod_predict(tmp_path):
     samples, rate = speech()
-    for model, flags in [(None, []), (nod.Model.bundled("paper"),
-                                      ["--model", str(ROOT / "assets/model/nod-paper.json")])]:
+    paper = str(ROOT / "assets/model/nod-paper.json")
+    for model, flags in [(None, []), (nod.Model.bundled("paper"), ["--model", paper])]:
         ours = nod.predict(samples, rate, model)
-        theirs = cli("predict", str(WAV), *flags)
-        assert ours.shape == (len(theirs), 3)
-        # The same float32 values formatted as nod does ({:.4}: correctly rounded, as %.4f).
-        assert [[f"{v:.4f}" for v in row] for row in ours.tolist()] == [r[1:] for r in theirs]
+        out = tmp_path / "t.npy"
+        subprocess.run([NOD, "predict", str(WAV), *flags, "-o", str(out)], check=True,
+                       capture_output=True)
+        theirs = np.load(out)
+        assert ours.shape == (theirs.shape[0], 3)
+        # The CLI's float32 angles, stored as float64: the same bits once narrowed back.
+        assert np.array_equal(theirs[:, 1:].astype(np.float32), ours)
+        # And its CSV prints them to 4 decimals.
+        printed = cli("predict", str(WAV), *flags)
+        assert [[f"{v:.4f}" for v in row] for row in ours.tolist()] == [r[1:] for r in printed]
         assert np.std(ours[:, 0]) > 0.1, "the head moves"
 
 
