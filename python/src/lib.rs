@@ -424,10 +424,19 @@ impl Listener {
             .map_err(|e| e.error.to_string());
             (servos, r, std::mem::take(&mut live.stats))
         });
-        let lag = ready_rx
-            .recv()
-            .map_err(|_| err("the listener did not start"))?
-            .map_err(err)?;
+        let lag = match ready_rx.recv() {
+            Ok(Ok(lag)) => lag,
+            failed => {
+                // The servos go back to the head it was started with.
+                if let Ok((servos, _, _)) = thread.join() {
+                    head.borrow_mut(py).servos = Some(servos);
+                }
+                return Err(err(match failed {
+                    Ok(Err(e)) => e,
+                    _ => "the listener did not start".into(),
+                }));
+            }
+        };
         Ok(Self {
             head,
             pcm: Some(writer),
