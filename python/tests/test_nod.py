@@ -91,6 +91,15 @@ def test_bad_input_raises_with_the_reason():
         nod.Head()
     with pytest.raises(nod.NodError, match="no-such.toml"):
         nod.Head(robot="no-such.toml")
+    with nod.Head(sim=True) as head:
+        with pytest.raises(ValueError, match="rate is needed"):
+            head.speak(samples)
+        with pytest.raises(ValueError, match="WAV file's own"):
+            head.speak(str(WAV), 16000)
+        with pytest.raises(ValueError, match="8000..=192000"):
+            nod.Listener(head, rate=100)
+        # A refused listener leaves the head usable.
+        assert len(head.present()) == 3
 
 
 def test_a_simulated_head_speaks_jogs_and_returns_to_neutral():
