@@ -137,11 +137,6 @@ fn scores_are_what_was_rated_and_inattentive_raters_are_dropped() {
     let key = key_in(dir.path(), "s1");
     let good = answers(&key, 1, attentive);
     // Rater 2 rates the repeated video 3 points apart from its first showing.
-    let repeat = key
-        .videos
-        .iter()
-        .find(|v| v.kind == Kind::Repeat)
-        .expect("repeat");
     let careless = answers(&key, 2, |kind, clip, method| match kind {
         Kind::Repeat => (
             if attentive(kind, clip, method).0 > 3 {
@@ -170,7 +165,6 @@ fn scores_are_what_was_rated_and_inattentive_raters_are_dropped() {
         s.dropped
     );
     assert!(s.dropped[1].reason.contains("backwards"), "{:?}", s.dropped);
-    let _ = repeat;
     // real: 5 and 4 → 4.5; default: 4, 3 → 3.5; wobbler: 2, 1 → 1.5. Sync 5, 3, 2.
     let mos: Vec<[f64; 2]> = s.methods.iter().map(|m| m.mos).collect();
     assert_eq!(mos, vec![[4.5, 5.0], [3.5, 3.0], [1.5, 2.0]]);
