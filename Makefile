@@ -3,6 +3,9 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 SAMPLE := assets/speech/arctic_a0007.wav
+# PyO3 finds the same Python for the workspace's builds as for the wheel's, so `make python`
+# does not rebuild it.
+export PYO3_PYTHON := $(CURDIR)/.venv/bin/python
 
 .PHONY: run test setup lint robot-build firmware unit python fuzz reference-check bench
 
@@ -56,9 +59,16 @@ unit:
 	# tests/speak.rs's hardware twins, through `nod sim`'s pty as through a robot's port.
 	scripts/hardware_twins_on_sim
 
-## nod for Python (python/, installed into .venv by the set-up): pytest against the `nod`
-## binary the unit tests built and the simulated head.
-python:
+## nod for Python (python/): its wheel built with maturin in the workspace's target/ (so it
+## reuses what `unit` compiled), installed into .venv, and pytest against it, the `nod` binary the
+## unit tests built and the simulated head. `auditwheel skip`: the wheel is for this machine
+## (build.rs records MuJoCo's folder as its run-time path), not for PyPI.
+WHEEL := target/python-wheel
+python: setup
+	rm -rf $(WHEEL)
+	.venv/bin/maturin build --quiet --release --interpreter .venv/bin/python --auditwheel skip \
+		--manifest-path python/Cargo.toml --target-dir target --out $(WHEEL)
+	.venv/bin/pip install -q --disable-pip-version-check --no-deps --force-reinstall $(WHEEL)/*.whl
 	NOD_BIN=$(CURDIR)/target/release/nod .venv/bin/python -m pytest -q python/tests
 
 ## Coverage-guided fuzzing of every parser and decoder, 7 s per target (49 s in all).
