@@ -5,43 +5,16 @@
 //! saved by download, and failing an attention check — and `nod study score` gives back what
 //! was clicked.
 
+#[path = "support/browser.rs"]
+mod browser;
 mod support;
 
-use fantoccini::{Client, ClientBuilder, Locator};
+use fantoccini::{Client, Locator};
 use nod::study::{KEY_PATH, Key, Kind};
 use serde_json::{Value, json};
-use std::io::BufRead;
-use std::os::unix::process::CommandExt;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// A child process, and what it started, killed when the test ends, however it ends (it
-/// leads a process group of its own: chromedriver's Chromium goes with it).
-struct Reaped(Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        let group = format!("-{}", self.0.id());
-        let _ = Command::new("kill").args(["-KILL", "--", &group]).status();
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// Where the test keeps its screenshots (target/test-artefacts/).
-fn artefacts() -> std::path::PathBuf {
-    let dir = support::root().join("target/test-artefacts");
-    std::fs::create_dir_all(&dir).expect("dir");
-    dir
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
 
 /// What a rater clicks: ratings by method (the test knows the key; the page does not).
 fn ratings(rater: usize, kind: Kind, clip: usize, method: usize) -> (u8, u8) {
@@ -106,7 +79,7 @@ async fn rate_all(
         }
         if rater == 1 && i == 1 {
             let shot = c.screenshot().await.expect("screenshot");
-            std::fs::write(artefacts().join("study-rating.png"), shot).expect("png");
+            std::fs::write(browser::artefacts().join("study-rating.png"), shot).expect("png");
         }
         c.find(Locator::Id("next"))
             .await
@@ -117,24 +90,6 @@ async fn rate_all(
         clicked.push((v.clip, v.method, v.kind, natural, sync));
     }
     clicked
-}
-
-async fn wait_text(c: &Client, id: &str, want: &str) -> String {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let t = c
-            .find(Locator::Id(id))
-            .await
-            .expect(id)
-            .text()
-            .await
-            .expect("text");
-        if t.contains(want) {
-            return t;
-        }
-        assert!(Instant::now() < deadline, "#{id} says `{t}`, not `{want}`");
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
 }
 
 #[tokio::test(flavor = "current_thread")]
@@ -183,23 +138,8 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
         "the page names no method or clip"
     );
 
-    let mut serve = Command::new(env!("CARGO_BIN_EXE_nod"))
-        .args(["study", "serve", study.to_str().expect("p"), "--port", "0"])
-        .process_group(0)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("serve");
-    let mut line = String::new();
-    std::io::BufReader::new(serve.stdout.take().expect("stdout"))
-        .read_line(&mut line)
-        .expect("url");
-    let _serve = Reaped(serve);
-    let url = line
-        .split_whitespace()
-        .find(|w| w.starts_with("http://"))
-        .unwrap_or_else(|| panic!("no URL in `{line}`"))
-        .to_string();
+    let serve = browser::serve(&["study", "serve", study.to_str().expect("p"), "--port", "0"]);
+    let url = serve.url.clone();
     // The key is not served; the videos are, with byte ranges.
     let get = |path: &str, range: Option<&str>| {
         let mut cmd = Command::new("curl");
@@ -215,62 +155,20 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
     let first = &key.playlists[0][1];
     assert_eq!(get(&format!("videos/{first}.mp4"), Some("0-99")), "206");
 
-    let port = free_port();
-    let driver = Command::new("chromedriver")
-        .arg(format!("--port={port}"))
-        .process_group(0)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("chromedriver (scripts/setup installs chromium-driver)");
-    let _driver = Reaped(driver);
+    let (_driver, c) = browser::chromium(dir.path(), (1000, 1100)).await;
     let downloads = dir.path().join("downloads");
-    std::fs::create_dir_all(&downloads).expect("dir");
-    let profile = dir.path().join("profile");
-    let caps = json!({
-        "goog:chromeOptions": {
-            "binary": "/usr/bin/chromium",
-            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                     "--no-first-run", "--disable-background-networking",
-                     "--disable-component-update", "--disable-sync", "--mute-audio",
-                     "--autoplay-policy=no-user-gesture-required", "--window-size=1000,1100",
-                     format!("--user-data-dir={}", profile.display())],
-            "prefs": {"download.default_directory": downloads.display().to_string(),
-                      "download.prompt_for_download": false}
-        }
-    });
-    let Value::Object(caps) = caps else {
-        unreachable!()
-    };
-    let webdriver = format!("http://127.0.0.1:{port}");
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let c = loop {
-        let http = hyper_util::client::legacy::connect::HttpConnector::new();
-        match ClientBuilder::new(http)
-            .capabilities(caps.clone())
-            .connect(&webdriver)
-            .await
-        {
-            Ok(c) => break c,
-            Err(e) if Instant::now() < deadline => {
-                let _ = e;
-                tokio::time::sleep(Duration::from_millis(200)).await;
-            }
-            Err(e) => panic!("no WebDriver session: {e}"),
-        }
-    };
 
     let mut clicks = Vec::new();
     for rater in 1..=2 {
         clicks.push(rate_all(&c, &url, &key, rater).await);
-        wait_text(&c, "status", "Saved.").await;
+        browser::wait_text(&c, "status", "Saved.").await;
     }
     // Rater 2 also saves the file (as a rater of a study sent by mail would).
     let save = c.find(Locator::Id("download")).await.expect("download");
     save.click().await.expect("save");
-    wait_text(&c, "status", "Saved as").await;
+    browser::wait_text(&c, "status", "Saved as").await;
     let shot = c.screenshot().await.expect("screenshot");
-    std::fs::write(artefacts().join("study-done.png"), shot).expect("png");
+    std::fs::write(browser::artefacts().join("study-done.png"), shot).expect("png");
     c.close().await.expect("close");
 
     // Rater 2's file, downloaded by the browser.

@@ -21,6 +21,7 @@ pub mod robot;
 #[cfg(feature = "sim")]
 pub mod simulated;
 pub mod study;
+pub mod tune;
 
 /// In this crate's unit tests, allocation inside `assert_no_alloc` scopes panics: the audio
 /// callbacks are checked to allocate nothing.

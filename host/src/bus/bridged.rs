@@ -197,6 +197,7 @@ pub fn run_with(
         match link.poll() {
             Ok(Some(tel)) => {
                 w.note(&tel);
+                targets.observe(tel.goal_deg, tel.present_deg.map(f64::from));
                 if let Some(r) = tel.eased_out {
                     fault = Some(r);
                 } else if tel.mode != Mode::Running {

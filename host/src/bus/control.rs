@@ -104,6 +104,10 @@ pub trait Targets {
     fn at(&mut self, t_s: f64) -> ([f32; 3], bool);
     /// The last time with targets (∞ while a live source is still running).
     fn end_s(&self) -> f64;
+    /// What the head did: the setpoint sent and the present angles read, degrees (each period
+    /// the direct loop reads the servos' positions; each telemetry frame through a bridge).
+    /// For a live display.
+    fn observe(&mut self, _setpoint_deg: [f32; 3], _present_deg: [f64; 3]) {}
 }
 
 impl Targets for &Trajectory {
@@ -378,7 +382,7 @@ pub fn run_with(
         let checked = check_health(servos, plan, k, &mut summary, &mut end.last_present);
         record(&mut summary.cycles_s, now.elapsed().as_secs_f64());
         match checked {
-            Ok(()) => {}
+            Ok(()) => targets.observe(o.setpoint.map(|d| d.0), end.last_present),
             Err(e @ BusError::PortGone(_)) => return Err(fail(e, summary, None, servos)),
             Err(e) => {
                 let j = joint_of(servos, &e);

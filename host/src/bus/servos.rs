@@ -89,6 +89,26 @@ impl Servos {
         &self.joints
     }
 
+    /// The same servos with other limits (angle, velocity, acceleration): what a tuned
+    /// robot.toml changes. Another ID, model, direction or zero offset is another joint, refused.
+    pub fn retune(&mut self, joints: [Joint; 3]) -> Result<(), BusError> {
+        for (i, (old, new)) in self.joints.iter().zip(&joints).enumerate() {
+            let same = (old.id, old.model, old.direction, old.zero_offset)
+                == (new.id, new.model, new.direction, new.zero_offset);
+            if !same {
+                return Err(BusError::NotConfigured {
+                    id: old.id,
+                    axis: Axis::ALL[i].name(),
+                    detail: "robot.toml now names another servo (ID, model, direction or \
+                             zero offset changed): open the bus again"
+                        .into(),
+                });
+            }
+        }
+        self.joints = joints;
+        Ok(())
+    }
+
     /// Reads a 1-, 2- or 4-byte little-endian value (signed for 2 and 4 bytes).
     pub fn read_value(&mut self, id: u8, address: u16, size: u16) -> Result<i64, BusError> {
         Ok(match size {

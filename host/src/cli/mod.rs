@@ -24,6 +24,7 @@ mod speak;
 mod study;
 mod table;
 mod train;
+mod tune;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -64,6 +65,8 @@ enum Command {
     /// The safety bridge between nod and the servos (firmware/): its status.
     #[command(subcommand)]
     Bridge(bridge::Command),
+    /// The head, its limits and its motion on one local web page: jog, edit, play, save.
+    Tune(tune::Args),
     /// A blinded listening test (MOS) of head motion: make, serve, score.
     #[command(subcommand)]
     Study(study::Command),
@@ -94,6 +97,7 @@ pub fn run() -> ExitCode {
         Command::Jog(args) => jog::run(&args),
         Command::Bridge(cmd) => bridge::run(&cmd),
         Command::Study(cmd) => study::run(&cmd),
+        Command::Tune(args) => tune::run(&args),
         #[cfg(feature = "sim")]
         Command::Render(args) => render::run(&args),
     };

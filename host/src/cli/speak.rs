@@ -196,16 +196,7 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     }
     let input = match &args.input {
         Some(p) => p.clone(),
-        None => {
-            let sample =
-                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/speech/arctic_a0007.wav");
-            if !sample.exists() {
-                bail!(
-                    "no speech given: name a WAV file (the bundled sample is only in a source checkout)"
-                );
-            }
-            sample
-        }
+        None => bundled_speech()?,
     };
     let trajectory = nod::pipeline::trajectory(&input, args.model.as_deref())?;
     if !(-1000.0..=1000.0).contains(&args.lead_ms) {
@@ -289,4 +280,14 @@ fn finish(result: Result<Summary, RunError>, period_s: Option<f64>, target: &str
             bail!("{} ({what})", e.error)
         }
     }
+}
+
+/// The bundled speech sample, when no speech is named (it is only in a source checkout).
+pub fn bundled_speech() -> Result<PathBuf> {
+    let sample =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/speech/arctic_a0007.wav");
+    if !sample.exists() {
+        bail!("no speech given: name a WAV file (the bundled sample is only in a source checkout)");
+    }
+    Ok(sample)
 }

@@ -1,0 +1,425 @@
+//! `nod tune` in a real browser against the simulated head: headless Chromium (Debian's,
+//! through chromedriver) opens the page, moves a slider and sees the simulated joint follow,
+//! changes a limit and sees the shaped curve change, is refused an invalid value, saves a
+//! valid robot.toml with its comments kept, plays the clip, writes the settings into the
+//! servos, and leaves — and the head eases to neutral. A screenshot is kept in
+//! target/test-artefacts/tune.png.
+
+#[path = "support/browser.rs"]
+mod browser;
+mod support;
+
+use fantoccini::{Client, Locator};
+use nod::robot::{DEFAULT_TOML, Robot};
+use serde_json::Value;
+use std::time::{Duration, Instant};
+
+const SECONDS: Duration = Duration::from_secs(15);
+
+async fn js(c: &Client, script: &str) -> Value {
+    c.execute(script, vec![]).await.expect(script)
+}
+
+/// Sets an input's value and fires the event the page listens to.
+async fn set_input(c: &Client, id: &str, value: f64, event: &str) {
+    js(
+        c,
+        &format!(
+            "const e = document.getElementById('{id}'); e.value = {value}; \
+             e.dispatchEvent(new Event('{event}')); return e.value;"
+        ),
+    )
+    .await;
+}
+
+/// The present angle of joint `k` the page shows, once it has stayed within `tol` of `want`
+/// for half a second (the simulated servo overshoots, as a real one does).
+async fn present_near(c: &Client, k: usize, want: f64, tol: f64, what: &str) -> f64 {
+    let script = format!("return window.nod.state && window.nod.state.present_deg[{k}];");
+    let near = |v: &Value| v.as_f64().is_some_and(|x| (x - want).abs() <= tol);
+    let deadline = Instant::now() + SECONDS;
+    loop {
+        browser::wait_for(c, &script, SECONDS, what, near).await;
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        let v = js(c, &script).await;
+        if near(&v) {
+            return v.as_f64().expect("angle");
+        }
+        assert!(Instant::now() < deadline, "{what}: not settled, at {v}");
+    }
+}
+
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn a_person_tunes_the_simulated_head_in_chromium() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = dir.path().join("robot.toml");
+    std::fs::write(&toml, DEFAULT_TOML).expect("robot.toml");
+    let toml_arg = toml.to_str().expect("path");
+    let served = browser::serve(&["tune", "--sim", "--robot", toml_arg, "--port", "0"]);
+    assert!(
+        served.url.starts_with("http://127.0.0.1:"),
+        "{}",
+        served.url
+    );
+    let (_driver, c) = browser::chromium(dir.path(), (1300, 1150)).await;
+    c.goto(&served.url).await.expect("page");
+    browser::wait_text(&c, "status", "Tuning the simulated head").await;
+
+    // The simulated servos' present angles, and a picture of the head posed at them.
+    present_near(&c, 1, 0.0, 0.3, "yaw at neutral").await;
+    browser::wait_for(
+        &c,
+        "return document.getElementById('view').naturalWidth;",
+        SECONDS,
+        "a picture of the head",
+        |v| v.as_u64() == Some(480),
+    )
+    .await;
+
+    // A slider moves the joint; the slider's range is the commanded range.
+    assert_eq!(
+        js(&c, "return document.getElementById('jog-yaw').max;").await,
+        "60"
+    );
+    set_input(&c, "jog-yaw", 20.0, "input").await;
+    present_near(&c, 1, 20.0, 0.3, "yaw follows the slider").await;
+    let shown = js(
+        &c,
+        "return [document.getElementById('present-yaw').textContent, window.nod.state.present_deg[1]];",
+    )
+    .await;
+    let cell: f64 = shown[0].as_str().expect("text").parse().expect("a number");
+    let yaw = shown[1].as_f64().expect("angle");
+    assert!(
+        (cell - yaw).abs() < 0.006,
+        "the page shows {cell}°, the state says {yaw}°"
+    );
+    // Asked past its limit (bypassing the slider), the joint stops at the limit.
+    js(
+        &c,
+        "window.nod.send({jog: {joint: 'yaw', deg: 500}}); return 0;",
+    )
+    .await;
+    present_near(&c, 1, 60.0, 0.3, "yaw at its limit").await;
+    set_input(&c, "jog-yaw", 20.0, "input").await;
+    present_near(&c, 1, 20.0, 0.3, "yaw back").await;
+
+    // A tighter pitch limit changes the shaped curve, which stays within it.
+    let before = numbers(&js(&c, "return window.nod.preview.axes[0].shaped;").await);
+    let raw = numbers(&js(&c, "return window.nod.preview.axes[0].raw;").await);
+    let top = raw.iter().copied().fold(f64::MIN, f64::max);
+    assert!(top > 0.6, "the clip's raw pitch peaks at {top}°");
+    set_input(&c, "max_deg-pitch", 2.0, "change").await;
+    browser::wait_for(
+        &c,
+        "return window.nod.preview.axes[0].commanded_max_deg;",
+        SECONDS,
+        "the preview with the new limit",
+        |v| v.as_f64() == Some(0.5),
+    )
+    .await;
+    let after = numbers(&js(&c, "return window.nod.preview.axes[0].shaped;").await);
+    assert_ne!(before, after);
+    let peak = after.iter().copied().fold(f64::MIN, f64::max);
+    assert!(peak <= 0.5 + 1e-4, "shaped pitch peaks at {peak}°");
+    let at_limit = c
+        .find(Locator::Id("report-pitch-at_limit"))
+        .await
+        .expect("cell")
+        .text()
+        .await
+        .expect("text");
+    assert_ne!(at_limit, "0.0 %", "the report shows time at the limit");
+
+    // An invalid value is refused with its key and range, and nothing can be saved.
+    set_input(&c, "max_deg-pitch", -40.0, "change").await;
+    browser::wait_text(
+        &c,
+        "invalid",
+        "joints.pitch.max_deg = -40 is outside the allowed range",
+    )
+    .await;
+    assert_eq!(
+        js(&c, "return document.getElementById('save').disabled;").await,
+        true
+    );
+    assert_eq!(std::fs::read_to_string(&toml).expect("toml"), DEFAULT_TOML);
+    set_input(&c, "max_deg-pitch", 2.0, "change").await;
+    browser::wait_for(
+        &c,
+        "return document.getElementById('save').disabled;",
+        SECONDS,
+        "valid again",
+        |v| v == false,
+    )
+    .await;
+
+    // Saved: the new limit, every comment and every other line as it was.
+    c.find(Locator::Id("save"))
+        .await
+        .expect("save")
+        .click()
+        .await
+        .expect("click");
+    browser::wait_text(&c, "status", "Saved").await;
+    let saved = std::fs::read_to_string(&toml).expect("toml");
+    let robot = Robot::load(Some(&toml)).expect("a valid robot.toml");
+    assert_eq!(robot.limits[0].1.0, 2.0);
+    let changed: Vec<(&str, &str)> = DEFAULT_TOML
+        .lines()
+        .zip(saved.lines())
+        .filter(|(a, b)| a != b)
+        .collect();
+    assert_eq!(changed, vec![("max_deg = 25.0", "max_deg = 2.0")]);
+    assert_eq!(DEFAULT_TOML.lines().count(), saved.lines().count());
+
+    // The clip plays through the head with the edited shaping: the pitch stays within the new
+    // limit while the setpoints move.
+    c.find(Locator::Id("play"))
+        .await
+        .expect("play")
+        .click()
+        .await
+        .expect("click");
+    browser::wait_for(
+        &c,
+        "return window.nod.state.playing;",
+        SECONDS,
+        "playing",
+        |v| v == true,
+    )
+    .await;
+    let (mut pitch_max, mut lo, mut hi) = (f64::MIN, [f64::MAX; 3], [f64::MIN; 3]);
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let s = js(&c, "return window.nod.state;").await;
+        let present = numbers(&s["present_deg"]);
+        let setpoint = numbers(&s["setpoint_deg"]);
+        pitch_max = pitch_max.max(present[0]);
+        for k in 0..3 {
+            lo[k] = lo[k].min(setpoint[k]);
+            hi[k] = hi[k].max(setpoint[k]);
+        }
+        if s["playing"] == false {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the clip never ended");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert!(pitch_max <= 0.5 + 0.3, "present pitch reached {pitch_max}°");
+    assert!(
+        (0..3).any(|k| hi[k] - lo[k] > 0.3),
+        "the setpoints moved: {lo:?}..{hi:?}"
+    );
+
+    // Written into the servos: the head now keeps the new limit whatever it is asked.
+    c.find(Locator::Id("apply"))
+        .await
+        .expect("apply")
+        .click()
+        .await
+        .expect("click");
+    browser::wait_text(&c, "status", "Written into the servos").await;
+    assert_eq!(
+        js(&c, "return document.getElementById('jog-pitch').max;").await,
+        "0.5"
+    );
+    js(
+        &c,
+        "window.nod.send({jog: {joint: 'pitch', deg: 10}}); return 0;",
+    )
+    .await;
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let pitch = present_near(&c, 0, 0.5, 0.4, "pitch at its new limit").await;
+    assert!(pitch <= 0.5 + 0.3, "{pitch}");
+    set_input(&c, "jog-yaw", -30.0, "input").await;
+    present_near(&c, 1, -30.0, 0.3, "yaw at -30").await;
+    let shot = c.screenshot().await.expect("screenshot");
+    std::fs::write(browser::artefacts().join("tune.png"), shot).expect("png");
+
+    // A second page is refused while this one tunes the head.
+    js(
+        &c,
+        "window.nod.second = ''; const w = new WebSocket(`ws://${location.host}/ws`); \
+         w.onmessage = (e) => { window.nod.second += e.data; }; return 0;",
+    )
+    .await;
+    browser::wait_for(
+        &c,
+        "return window.nod.second;",
+        SECONDS,
+        "the second page refused",
+        |v| {
+            v.as_str()
+                .is_some_and(|s| s.contains("another page is tuning this head"))
+        },
+    )
+    .await;
+
+    // The page goes away: the head eases to neutral. Opened again, it shows it there.
+    c.goto("about:blank").await.expect("away");
+    let deadline = Instant::now() + SECONDS;
+    while !served
+        .said()
+        .contains("the page went away: easing the head to neutral")
+    {
+        assert!(Instant::now() < deadline, "{}", served.said());
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    c.goto(&served.url).await.expect("page");
+    browser::wait_text(&c, "status", "Tuning the simulated head").await;
+    present_near(&c, 1, 0.0, 0.3, "yaw back at neutral").await;
+    c.close().await.expect("close");
+
+    // Ctrl-C: eased to neutral, exit 0.
+    let mut served = served;
+    let pid = served.process.0.id().to_string();
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .expect("kill");
+    assert!(sent.success());
+    let deadline = Instant::now() + SECONDS;
+    let status = loop {
+        if let Some(s) = served.process.0.try_wait().expect("wait") {
+            break s;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "nod tune did not stop: {}",
+            served.said()
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    assert!(status.success(), "{status}: {}", served.said());
+    assert!(
+        served.said().contains("Ctrl-C: easing the head to neutral"),
+        "{}",
+        served.said()
+    );
+}
+
+/// A WebSocket client by hand (RFC 6455, the least of it): the upgrade, masked text frames
+/// out, frames in. It never answers a ping: a connection lost without a word.
+struct Silent(std::net::TcpStream);
+
+impl Silent {
+    fn connect(url: &str) -> Self {
+        use std::io::{Read, Write};
+        let host = url.trim_start_matches("http://").trim_end_matches('/');
+        let mut s = std::net::TcpStream::connect(host).expect("connect");
+        s.set_read_timeout(Some(SECONDS)).expect("timeout");
+        write!(
+            s,
+            "GET /ws HTTP/1.1\r\nHost: {host}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+             Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
+        )
+        .expect("upgrade");
+        let mut head = Vec::new();
+        let mut byte = [0u8];
+        while !head.ends_with(b"\r\n\r\n") {
+            s.read_exact(&mut byte).expect("response");
+            head.push(byte[0]);
+        }
+        let head = String::from_utf8_lossy(&head);
+        assert!(head.starts_with("HTTP/1.1 101"), "{head}");
+        Self(s)
+    }
+
+    fn send(&mut self, text: &str) {
+        use std::io::Write;
+        let b = text.as_bytes();
+        assert!(b.len() < 126);
+        let mask = [0x37u8, 0xfa, 0x21, 0x3d];
+        let mut frame = vec![0x81, 0x80 | b.len() as u8];
+        frame.extend_from_slice(&mask);
+        frame.extend(b.iter().enumerate().map(|(i, x)| x ^ mask[i % 4]));
+        self.0.write_all(&frame).expect("send");
+    }
+
+    /// The next text frame's JSON; `None` once the server has closed the connection.
+    fn next(&mut self) -> Option<Value> {
+        use std::io::Read;
+        loop {
+            let mut h = [0u8; 2];
+            self.0.read_exact(&mut h).ok()?;
+            let len = match h[1] & 0x7f {
+                126 => {
+                    let mut l = [0u8; 2];
+                    self.0.read_exact(&mut l).ok()?;
+                    u64::from(u16::from_be_bytes(l))
+                }
+                127 => {
+                    let mut l = [0u8; 8];
+                    self.0.read_exact(&mut l).ok()?;
+                    u64::from_be_bytes(l)
+                }
+                n => u64::from(n),
+            };
+            let mut payload = vec![0u8; usize::try_from(len).expect("length")];
+            self.0.read_exact(&mut payload).ok()?;
+            match h[0] & 0x0f {
+                0x1 => return Some(serde_json::from_slice(&payload).expect("json")),
+                0x8 => return None,
+                _ => {} // pings (unanswered), pictures
+            }
+        }
+    }
+
+    /// Reads states until present yaw is within 0.5° of `want`.
+    fn yaw_reaches(&mut self, want: f64) {
+        let deadline = Instant::now() + SECONDS;
+        loop {
+            let m = self.next().expect("the server is still talking");
+            if let Some(yaw) = m["state"]["present_deg"][1].as_f64()
+                && (yaw - want).abs() < 0.5
+            {
+                return;
+            }
+            assert!(Instant::now() < deadline, "yaw never reached {want}°: {m}");
+        }
+    }
+}
+
+#[test]
+fn a_connection_that_goes_silent_eases_the_head_to_neutral() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = dir.path().join("robot.toml");
+    std::fs::write(&toml, DEFAULT_TOML).expect("robot.toml");
+    let served = browser::serve(&[
+        "tune",
+        "--sim",
+        "--robot",
+        toml.to_str().expect("path"),
+        "--port",
+        "0",
+    ]);
+    let mut page = Silent::connect(&served.url);
+    assert!(page.next().expect("hello")["hello"].is_object());
+    page.send(r#"{"jog":{"joint":"yaw","deg":15}}"#);
+    page.yaw_reaches(15.0);
+    // It answers no ping: within the silence limit (3 s) the server lets it go.
+    let since = Instant::now();
+    while page.next().is_some() {
+        assert!(since.elapsed() < SECONDS, "still served: {}", served.said());
+    }
+    let said = served.said();
+    assert!(said.contains("the page has been silent"), "{said}");
+    assert!(
+        said.contains("the page went away: easing the head to neutral"),
+        "{said}"
+    );
+    // The next page finds the head back at neutral.
+    let mut next = Silent::connect(&served.url);
+    assert!(next.next().expect("hello")["hello"].is_object());
+    next.yaw_reaches(0.0);
+}
