@@ -30,8 +30,8 @@ lint:
 	# they are no_std.
 	$(CARGO) build -p nod-core -p nod-bridge --release --target thumbv7em-none-eabihf
 
-## The binary a robot gets from `cargo install --path host`: no simulator, no path into the
-## checkout, runs from anywhere.
+## The binary a robot gets from `cargo install --path host` (its features; built unoptimised
+## here): no simulator, no path into the checkout, runs from anywhere.
 robot-build:
 	scripts/check_robot_build
 
@@ -71,7 +71,7 @@ python: setup
 	.venv/bin/pip install -q --disable-pip-version-check --no-deps --force-reinstall $(WHEEL)/*.whl
 	NOD_BIN=$(CURDIR)/target/release/nod .venv/bin/python -m pytest -q python/tests
 
-## Coverage-guided fuzzing of every parser and decoder, 7 s per target (49 s in all).
+## Coverage-guided fuzzing of every parser and decoder, 7 s per target (56 s in all).
 fuzz:
 	scripts/fuzz 7
 
