@@ -12,20 +12,12 @@ fn fixture() -> Value {
     support::fixture_json("tests/fixtures/hmm/hmm_cases.json")
 }
 
-fn vec1(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_f64().expect("number"))
-        .collect()
-}
-
 fn vec2(v: &Value) -> Vec<Vec<f64>> {
-    v.as_array().expect("rows").iter().map(vec1).collect()
+    v.as_array().expect("rows").iter().map(support::numbers).collect()
 }
 
 fn model(v: &Value) -> Hmm {
-    let start = vec1(&v["start"]);
+    let start = support::numbers(&v["start"]);
     Hmm {
         exit: vec![0.0; start.len()],
         start,
@@ -87,7 +79,7 @@ fn forward_viterbi_and_baum_welch_match_hmmlearn() {
     let after = &v["after_one_iteration"];
     close(
         &[fitted.start.clone()],
-        &[vec1(&after["start"])],
+        &[support::numbers(&after["start"])],
         1e-8,
         "start",
     );
@@ -109,7 +101,7 @@ fn mlpg_matches_a_dense_solve() {
         })
         .collect();
     let c = generate(&frames).expect("solve");
-    let want = vec1(&v["mlpg"]["c"]);
+    let want = support::numbers(&v["mlpg"]["c"]);
     assert_eq!(c.len(), want.len());
     for (a, b) in c.iter().zip(&want) {
         assert!((a - b).abs() < 1e-9 * b.abs().max(1.0), "{a} vs {b}");

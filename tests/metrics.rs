@@ -21,14 +21,6 @@ fn fixture() -> Value {
     support::fixture_json("tests/fixtures/motion/motion_cases.json")
 }
 
-fn numbers(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_f64().expect("number"))
-        .collect()
-}
-
 fn angles(v: &Value) -> Vec<Angles> {
     v.as_array()
         .expect("rows")
@@ -51,7 +43,7 @@ fn onsets_match_librosa() {
     let v = fixture();
     let audio = SpeechFile::read_all(&root().join("assets/speech/arctic_a0007.wav")).expect("wav");
     let env = onset_strength(&audio);
-    let want = numbers(&v["onsets"]["envelope"]);
+    let want = support::numbers(&v["onsets"]["envelope"]);
     assert_eq!(env.len(), want.len());
     let worst = env
         .iter()
@@ -83,10 +75,10 @@ fn kinematics_hellinger_and_beats_match_numpy_and_scipy() {
         close(ha.expect("accel"), "hellinger_accel", 1e-9);
         close(mean(&ka.jerk).expect("jerk"), "mean_jerk_a", 1e-5);
         let beats = motion_beats_s(&a, &valid);
-        let want = numbers(&case["beats_a"]);
+        let want = support::numbers(&case["beats_a"]);
         assert_eq!(beats.len(), want.len(), "case {i} beats");
         assert!(beats.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9));
-        let onsets = numbers(&case["onsets_s"]);
+        let onsets = support::numbers(&case["onsets_s"]);
         close(
             beat_consistency(&onsets, &beats, BEAT_SIGMA_S).expect("score"),
             "beat_consistency",
@@ -125,18 +117,18 @@ fn every_clip_score_matches_numpy_scipy_and_sklearn() {
                 .collect()
         };
         let valid = flags("valid");
-        let log_energy: Vec<f32> = numbers(&c["log_energy"])
+        let log_energy: Vec<f32> = support::numbers(&c["log_energy"])
             .iter()
             .map(|&e| e as f32)
             .collect();
         let speech = speech_frames(&log_energy);
         assert_eq!(speech, flags("speech"), "case {i}: speech frames");
-        let std = numbers(&c["train_std"]);
+        let std = support::numbers(&c["train_std"]);
         let reference = Reference::from_parts(
             &truth,
             &valid,
             speech.clone(),
-            numbers(&c["onsets_s"]),
+            support::numbers(&c["onsets_s"]),
             [std[0] as f32, std[1] as f32, std[2] as f32],
         );
         let s = score(&pred, &reference, 1);
@@ -164,7 +156,10 @@ fn every_clip_score_matches_numpy_scipy_and_sklearn() {
             "diversity_deg",
             1e-6,
         );
-        let shifts: Vec<usize> = numbers(&c["shifts"]).iter().map(|&x| x as usize).collect();
+        let shifts: Vec<usize> = support::numbers(&c["shifts"])
+            .iter()
+            .map(|&x| x as usize)
+            .collect();
         close(
             onset_alignment(&pred, &speech, &shifts),
             "onset_alignment",

@@ -18,18 +18,10 @@ fn fixture() -> Value {
     serde_json::from_str(&text).expect("json")
 }
 
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_f64().expect("number"))
-        .collect()
-}
-
 #[test]
 fn wilcoxon_matches_scipy_on_tied_ratings() {
     for case in fixture()["wilcoxon"].as_array().expect("cases") {
-        let w = wilcoxon(&floats(&case["x"]), &floats(&case["y"]));
+        let w = wilcoxon(&support::numbers(&case["x"]), &support::numbers(&case["y"]));
         let (stat, p) = (case["statistic"].as_f64(), case["p"].as_f64());
         assert!(
             (w.statistic - stat.expect("statistic")).abs() < 1e-9,
@@ -42,8 +34,8 @@ fn wilcoxon_matches_scipy_on_tied_ratings() {
 #[test]
 fn holm_matches_the_reference() {
     for case in fixture()["holm"].as_array().expect("cases") {
-        let got = holm(&floats(&case["p"]));
-        for (g, w) in got.iter().zip(floats(&case["adjusted"])) {
+        let got = holm(&support::numbers(&case["p"]));
+        for (g, w) in got.iter().zip(support::numbers(&case["adjusted"])) {
             assert!((g - w).abs() < 1e-12, "{got:?} {case}");
         }
     }

@@ -49,14 +49,6 @@ async fn present_near(c: &Client, k: usize, want: f64, tol: f64, what: &str) -> 
     }
 }
 
-fn numbers(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_f64().expect("number"))
-        .collect()
-}
-
 #[tokio::test(flavor = "current_thread")]
 async fn a_person_tunes_the_simulated_head_in_chromium() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -113,8 +105,8 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
     present_near(&c, 1, 20.0, 0.3, "yaw back").await;
 
     // A tighter pitch limit changes the shaped curve, which stays within it.
-    let before = numbers(&js(&c, "return window.nod.preview.axes[0].shaped;").await);
-    let raw = numbers(&js(&c, "return window.nod.preview.axes[0].raw;").await);
+    let before = support::numbers(&js(&c, "return window.nod.preview.axes[0].shaped;").await);
+    let raw = support::numbers(&js(&c, "return window.nod.preview.axes[0].raw;").await);
     let top = raw.iter().copied().fold(f64::MIN, f64::max);
     assert!(top > 0.6, "the clip's raw pitch peaks at {top}°");
     set_input(&c, "max_deg-pitch", 2.0, "change").await;
@@ -126,7 +118,7 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
         |v| v.as_f64() == Some(0.5),
     )
     .await;
-    let after = numbers(&js(&c, "return window.nod.preview.axes[0].shaped;").await);
+    let after = support::numbers(&js(&c, "return window.nod.preview.axes[0].shaped;").await);
     assert_ne!(before, after);
     let peak = after.iter().copied().fold(f64::MIN, f64::max);
     assert!(peak <= 0.5 + 1e-4, "shaped pitch peaks at {peak}°");
@@ -201,8 +193,8 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
         let s = js(&c, "return window.nod.state;").await;
-        let present = numbers(&s["present_deg"]);
-        let setpoint = numbers(&s["setpoint_deg"]);
+        let present = support::numbers(&s["present_deg"]);
+        let setpoint = support::numbers(&s["setpoint_deg"]);
         pitch_max = pitch_max.max(present[0]);
         for k in 0..3 {
             lo[k] = lo[k].min(setpoint[k]);

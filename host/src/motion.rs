@@ -104,6 +104,23 @@ pub struct AxisReport {
     pub delay_ms: Option<f64>,
 }
 
+impl AxisReport {
+    /// The report as `nod limits --json` writes it, each quantity named with its unit.
+    pub fn to_json(&self) -> serde_json::Map<String, serde_json::Value> {
+        let serde_json::Value::Object(m) = serde_json::json!({
+            "at_limit_share": self.at_limit_share,
+            "peak_velocity_in_deg_s": self.peak_velocity_in,
+            "peak_velocity_out_deg_s": self.peak_velocity_out,
+            "peak_acceleration_in_deg_s2": self.peak_acceleration_in,
+            "peak_acceleration_out_deg_s2": self.peak_acceleration_out,
+            "delay_ms": self.delay_ms,
+        }) else {
+            unreachable!("an object literal")
+        };
+        m
+    }
+}
+
 /// Below this range of motion (degrees, end to end) an input axis counts as still, and the
 /// shaper's delay on it is undefined.
 pub const MIN_MOVEMENT_DEG: f64 = 0.01;

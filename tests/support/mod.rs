@@ -97,6 +97,15 @@ pub fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, rows)
 }
 
+/// A JSON array of numbers.
+pub fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
 /// A committed JSON fixture, by its path from the workspace root.
 pub fn fixture_json(path: &str) -> serde_json::Value {
     let text = std::fs::read_to_string(root().join(path)).expect("fixture");

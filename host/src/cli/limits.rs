@@ -84,19 +84,7 @@ pub fn run(args: &Args) -> Result<()> {
         let axes: serde_json::Map<String, serde_json::Value> = Axis::ALL
             .iter()
             .zip(&rep)
-            .map(|(a, r)| {
-                (
-                    a.name().to_string(),
-                    serde_json::json!({
-                        "at_limit_share": r.at_limit_share,
-                        "peak_velocity_in_deg_s": r.peak_velocity_in,
-                        "peak_velocity_out_deg_s": r.peak_velocity_out,
-                        "peak_acceleration_in_deg_s2": r.peak_acceleration_in,
-                        "peak_acceleration_out_deg_s2": r.peak_acceleration_out,
-                        "delay_ms": r.delay_ms,
-                    }),
-                )
-            })
+            .map(|(a, r)| (a.name().to_string(), serde_json::Value::Object(r.to_json())))
             .collect();
         let mut out = Output::create(Some(path))?;
         writeln!(

@@ -288,21 +288,19 @@ impl Preview {
         };
         let axes: Vec<serde_json::Value> = (0..3)
             .map(|k| {
-                let r = &self.report[k];
                 let j = &robot.shaper.joints[k];
-                serde_json::json!({
-                    "axis": Axis::ALL[k].name(),
-                    "raw": pick(&|i| self.raw[i][k]),
-                    "shaped": pick(&|i| self.shaped.setpoints[i][k]),
-                    "commanded_min_deg": decimal(j.min.0),
-                    "commanded_max_deg": decimal(j.max.0),
-                    "at_limit_share": r.at_limit_share,
-                    "peak_velocity_in_deg_s": r.peak_velocity_in,
-                    "peak_velocity_out_deg_s": r.peak_velocity_out,
-                    "peak_acceleration_in_deg_s2": r.peak_acceleration_in,
-                    "peak_acceleration_out_deg_s2": r.peak_acceleration_out,
-                    "delay_ms": r.delay_ms,
-                })
+                let mut axis = self.report[k].to_json();
+                axis.extend([
+                    ("axis".into(), Axis::ALL[k].name().into()),
+                    ("raw".into(), pick(&|i| self.raw[i][k]).into()),
+                    (
+                        "shaped".into(),
+                        pick(&|i| self.shaped.setpoints[i][k]).into(),
+                    ),
+                    ("commanded_min_deg".into(), decimal(j.min.0).into()),
+                    ("commanded_max_deg".into(), decimal(j.max.0).into()),
+                ]);
+                serde_json::Value::Object(axis)
             })
             .collect();
         let times: Vec<f64> = self.shaped.time_s.iter().copied().step_by(step).collect();
