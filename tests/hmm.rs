@@ -13,7 +13,11 @@ fn fixture() -> Value {
 }
 
 fn vec2(v: &Value) -> Vec<Vec<f64>> {
-    v.as_array().expect("rows").iter().map(support::numbers).collect()
+    v.as_array()
+        .expect("rows")
+        .iter()
+        .map(support::numbers)
+        .collect()
 }
 
 fn model(v: &Value) -> Hmm {

@@ -199,6 +199,8 @@ impl App {
                         Some(Ok(_)) => continue,
                     };
                     let reply = self.handle(msg.as_str()).await;
+                    // Not the page's silence: a request (Write into the servos) took a while.
+                    heard = tokio::time::Instant::now();
                     if socket.send(text(&reply)).await.is_err() {
                         return;
                     }
