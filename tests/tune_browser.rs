@@ -293,11 +293,12 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
         tokio::time::sleep(Duration::from_millis(100)).await;
     };
     assert!(status.success(), "{status}: {}", served.said());
-    assert!(
-        served.said().contains("Ctrl-C: easing the head to neutral"),
-        "{}",
-        served.said()
-    );
+    // Its last words reach this test through a pipe and a thread: a moment later.
+    let deadline = Instant::now() + SECONDS;
+    while !served.said().contains("Ctrl-C: easing the head to neutral") {
+        assert!(Instant::now() < deadline, "{}", served.said());
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
 }
 
 /// A WebSocket client by hand (RFC 6455, the least of it): the upgrade, masked text frames
@@ -404,12 +405,18 @@ fn a_connection_that_goes_silent_eases_the_head_to_neutral() {
     while page.next().is_some() {
         assert!(since.elapsed() < SECONDS, "still served: {}", served.said());
     }
-    let said = served.said();
-    assert!(said.contains("the page has been silent"), "{said}");
-    assert!(
-        said.contains("the page went away: easing the head to neutral"),
-        "{said}"
-    );
+    // What nod tune says reaches this test through a pipe and a thread: a moment later.
+    let deadline = Instant::now() + SECONDS;
+    loop {
+        let said = served.said();
+        if said.contains("the page has been silent")
+            && said.contains("the page went away: easing the head to neutral")
+        {
+            break;
+        }
+        assert!(Instant::now() < deadline, "{said}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
     // The next page finds the head back at neutral.
     let mut next = Silent::connect(&served.url);
     assert!(next.next().expect("hello")["hello"].is_object());
