@@ -35,12 +35,7 @@ async fn rate_all(
     rater: usize,
 ) -> Vec<(usize, usize, Kind, u8, u8)> {
     c.goto(&format!("{url}?rater={rater}")).await.expect("page");
-    c.find(Locator::Id("start"))
-        .await
-        .expect("start")
-        .click()
-        .await
-        .expect("click");
+    browser::click(c, "start").await;
     let mut clicked = Vec::new();
     for (i, code) in key.playlists[rater - 1].iter().enumerate() {
         // The page shows this video (by its code only) and lets it be rated once it has
@@ -81,12 +76,7 @@ async fn rate_all(
             let shot = c.screenshot().await.expect("screenshot");
             std::fs::write(browser::artefacts().join("study-rating.png"), shot).expect("png");
         }
-        c.find(Locator::Id("next"))
-            .await
-            .expect("next")
-            .click()
-            .await
-            .expect("next");
+        browser::click(c, "next").await;
         clicked.push((v.clip, v.method, v.kind, natural, sync));
     }
     clicked

@@ -155,12 +155,7 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
     .await;
 
     // Saved: the new limit, every comment and every other line as it was.
-    c.find(Locator::Id("save"))
-        .await
-        .expect("save")
-        .click()
-        .await
-        .expect("click");
+    browser::click(&c, "save").await;
     browser::wait_text(&c, "status", "Saved").await;
     let saved = std::fs::read_to_string(&toml).expect("toml");
     let robot = Robot::load(Some(&toml)).expect("a valid robot.toml");
@@ -175,12 +170,7 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
 
     // The clip plays through the head with the edited shaping: the pitch stays within the new
     // limit while the setpoints move.
-    c.find(Locator::Id("play"))
-        .await
-        .expect("play")
-        .click()
-        .await
-        .expect("click");
+    browser::click(&c, "play").await;
     browser::wait_for(
         &c,
         "return window.nod.state.playing;",
@@ -213,12 +203,7 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
     );
 
     // Written into the servos: the head now keeps the new limit whatever it is asked.
-    c.find(Locator::Id("apply"))
-        .await
-        .expect("apply")
-        .click()
-        .await
-        .expect("click");
+    browser::click(&c, "apply").await;
     browser::wait_text(&c, "status", "Written into the servos").await;
     assert_eq!(
         js(&c, "return document.getElementById('jog-pitch').max;").await,

@@ -148,6 +148,16 @@ pub async fn chromium(dir: &Path, window: (u32, u32)) -> (Reaped, Client) {
     (driver, client)
 }
 
+/// Clicks element `id`.
+pub async fn click(c: &Client, id: &str) {
+    c.find(Locator::Id(id))
+        .await
+        .expect(id)
+        .click()
+        .await
+        .expect("click");
+}
+
 /// Waits (up to 20 s) until element `id`'s text contains `want`; returns the text.
 pub async fn wait_text(c: &Client, id: &str, want: &str) -> String {
     let deadline = Instant::now() + Duration::from_secs(20);

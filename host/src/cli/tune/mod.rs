@@ -141,7 +141,7 @@ pub fn run(args: &Args) -> Result<()> {
             sim: dest == Destination::Sim,
             head_name: where_,
             clip_name: clip_path.display().to_string(),
-            clip_wav,
+            clip_wav: clip_wav.into(),
         },
         session,
         Arc::clone(&head),

@@ -53,12 +53,11 @@ pub struct Options {
     /// The clip's file, for the page.
     pub clip_name: String,
     /// The clip's WAV file, played by the page while the head plays its motion.
-    pub clip_wav: Vec<u8>,
+    pub clip_wav: Bytes,
 }
 
 struct Inner {
     options: Options,
-    clip_wav: Bytes,
     session: Mutex<Session>,
     /// The pose the page last asked for.
     pose: Mutex<[f32; 3]>,
@@ -110,7 +109,6 @@ pub fn run(
     let neutral = session.applied.shaper.neutral.map(|d| d.0);
     let (address, port) = (options.address, options.port);
     let app = App(Arc::new(Inner {
-        clip_wav: Bytes::from(options.clip_wav.clone()),
         options,
         session: Mutex::new(session),
         pose: Mutex::new(neutral),
@@ -153,7 +151,7 @@ async fn page() -> Html<&'static str> {
 async fn clip(State(app): State<App>) -> Response {
     (
         [(header::CONTENT_TYPE, "audio/wav")],
-        app.0.clip_wav.clone(),
+        app.0.options.clip_wav.clone(),
     )
         .into_response()
 }
@@ -173,11 +171,9 @@ async fn talk(mut socket: WebSocket, app: App) {
         app.converse(&mut socket).await;
     }
     // However the page went (closed, reloaded, its connection lost): to neutral.
-    let neutral = lock(&app.0.session).applied.shaper.neutral.map(|d| d.0);
-    *lock(&app.0.pose) = neutral;
-    match app.0.head.remote().pose(neutral) {
-        Ok(()) => eprintln!("nod tune: the page went away: easing the head to neutral"),
-        Err(e) => eprintln!("nod tune: the page went away: {e}"),
+    match app.neutral()["error"].as_str() {
+        None => eprintln!("nod tune: the page went away: easing the head to neutral"),
+        Some(e) => eprintln!("nod tune: the page went away: {e}"),
     }
     app.0.page_open.store(false, Ordering::SeqCst);
 }
@@ -276,13 +272,15 @@ impl App {
             FromPage::Jog { joint, deg } => self.jog(&joint, deg),
             FromPage::Edit(t) => self.edit(*t),
             FromPage::Play => self.play(),
-            FromPage::Neutral => {
-                let neutral = lock(&self.0.session).applied.shaper.neutral.map(|d| d.0);
-                self.pose(neutral)
-            }
+            FromPage::Neutral => self.neutral(),
             FromPage::Save => self.save(),
             FromPage::Apply => self.apply().await,
         }
+    }
+
+    fn neutral(&self) -> Value {
+        let neutral = lock(&self.0.session).applied.shaper.neutral.map(|d| d.0);
+        self.pose(neutral)
     }
 
     fn pose(&self, pose: [f32; 3]) -> Value {
