@@ -2,7 +2,7 @@
 //! documented lookahead, in bounded memory.
 
 use nod::audio::SpeechFile;
-use nod::features::{FeatureConfig, FeatureStream, Frame, extract};
+use nod::features::{FeatureConfig, FeatureError, FeatureStream, Frame, ParallelStream, extract};
 mod support;
 use proptest::prelude::*;
 use std::sync::OnceLock;
@@ -43,8 +43,39 @@ fn streamed(audio: &[f32], sizes: &[usize], cfg: &FeatureConfig) -> (Vec<Frame>,
     (frames, released_at)
 }
 
+/// `audio` through the two-thread stream in chunks cycling through `sizes`.
+fn parallel(audio: &[f32], sizes: &[usize], cfg: &FeatureConfig) -> Vec<Frame> {
+    let mut s = ParallelStream::new(cfg).expect("stream");
+    let mut frames = Vec::new();
+    let mut at = 0usize;
+    for &n in sizes.iter().cycle() {
+        if at >= audio.len() {
+            break;
+        }
+        let end = (at + n).min(audio.len());
+        s.push(&audio[at..end]).expect("push");
+        at = end;
+        frames.extend(std::iter::from_fn(|| s.pop()));
+    }
+    s.finish().expect("finish");
+    frames.extend(std::iter::from_fn(|| s.pop()));
+    frames
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
+
+    #[test]
+    fn the_two_thread_stream_gives_the_one_thread_frames(
+        sizes in prop::collection::vec(1usize..5000, 1..8),
+        front_end in 0usize..3,
+    ) {
+        let cfg = [FeatureConfig::default(), FeatureConfig::prosody(), FeatureConfig::prosody_live()]
+            [front_end].clone();
+        let (serial, _) = streamed(speech(), &[speech().len()], &cfg);
+        prop_assert!(serial.len() > 100);
+        prop_assert_eq!(parallel(speech(), &sizes, &cfg), serial);
+    }
 
     #[test]
     fn any_chunking_of_real_speech_gives_the_batch_frames(
@@ -234,4 +265,25 @@ fn live_output_follows_the_file_pipeline_through_the_neck() {
         neck_moved > 0.1,
         "the neck changes the output ({neck_moved}°)"
     );
+}
+
+#[test]
+fn the_two_thread_stream_refuses_bad_samples_and_late_pushes() {
+    let mut s = ParallelStream::new(&FeatureConfig::default()).expect("stream");
+    s.push(&[0.1; 1000]).expect("push");
+    let mut bad = vec![0.0; 50];
+    bad[7] = f32::NAN;
+    match s.push(&bad) {
+        Err(FeatureError::NonFinite { index: 1007, value }) => assert!(value.is_nan()),
+        other => panic!("expected NonFinite at 1007, got {other:?}"),
+    }
+    // The refused chunk left nothing behind: the stream goes on as if it had not come.
+    s.push(&[0.1; 1000]).expect("push after a refused chunk");
+    s.finish().expect("finish");
+    let frames: Vec<Frame> = std::iter::from_fn(|| s.pop()).collect();
+    assert_eq!(
+        frames,
+        extract(&[0.1; 2000], &FeatureConfig::default()).expect("batch")
+    );
+    assert_eq!(s.push(&[0.0; 10]), Err(FeatureError::AfterFinish));
 }

@@ -4,7 +4,7 @@ use super::feature_set::FeatureSet;
 use super::table::{Cell, Table};
 use anyhow::{Context, Result};
 use nod::audio::SpeechFile;
-use nod::features::{FeatureStream, Frame, FrontEnd, feature_names};
+use nod::features::{Frame, FrontEnd, ParallelStream, feature_names};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -31,12 +31,12 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<()> {
     let started = Instant::now();
     let mut file = SpeechFile::open(&args.input)?;
-    let mut stream = FeatureStream::new(&args.features.config())?;
+    let mut stream = ParallelStream::new(&args.features.config())?;
     let mut table = Table::create(args.output.as_deref(), header(args.raw, args.features))?;
     let mut chunk = Vec::new();
     let (mut frames, mut voiced) = (0u64, 0u64);
     let mut cells = Vec::with_capacity(64);
-    let mut emit = |stream: &mut FeatureStream, table: &mut Table| -> Result<()> {
+    let mut emit = |stream: &mut ParallelStream, table: &mut Table| -> Result<()> {
         while let Some(f) = stream.pop() {
             frames += 1;
             voiced += u64::from(f.voiced);
@@ -54,7 +54,7 @@ pub fn run(args: &Args) -> Result<()> {
         samples += chunk.len() as u64;
         emit(&mut stream, &mut table)?;
     }
-    stream.finish();
+    stream.finish()?;
     emit(&mut stream, &mut table)?;
     table.commit()?;
     eprintln!(

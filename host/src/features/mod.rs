@@ -31,20 +31,25 @@
 //!
 //! # Streaming
 //! [`FeatureStream`] takes samples in any chunking and releases each frame after a fixed,
-//! documented lookahead; [`extract`] is the same stream fed at once, so batch and stream agree
+//! documented lookahead. [`ParallelStream`] gives the same frames with the pitch analysis on a
+//! second thread, for files; [`extract`] is that stream fed at once, so batch and stream agree
 //! exactly.
 
+mod assemble;
 mod config;
 mod context;
 mod decimate;
 mod kernels;
 pub mod mfcc;
+mod parallel;
 pub mod pitch;
 pub mod prosody;
 mod stream;
+mod tracks;
 pub mod viterbi;
 
 pub use config::{ConfigError, FeatureConfig, FrontEnd};
+pub use parallel::ParallelStream;
 pub use stream::{FeatureError, FeatureStream, Frame, extract, frame_time_s};
 
 /// Samples per analysis window (25 ms at 16 kHz).
