@@ -542,7 +542,7 @@ fn nod_train_gives_a_prosody_model_its_neck_or_refuses_why_not() {
     );
     let err = go(train(&["--pause-gain", "0.5"]), false);
     assert!(
-        err.contains("need --features prosody or prosody-live"),
+        err.contains("need --features prosody, prosody-live, blend or blend-live"),
         "{err}"
     );
 }

@@ -68,10 +68,15 @@ proptest! {
     #[test]
     fn the_two_thread_stream_gives_the_one_thread_frames(
         sizes in prop::collection::vec(1usize..5000, 1..8),
-        front_end in 0usize..3,
+        front_end in 0usize..4,
     ) {
-        let cfg = [FeatureConfig::default(), FeatureConfig::prosody(), FeatureConfig::prosody_live()]
-            [front_end].clone();
+        let cfg = [
+            FeatureConfig::default(),
+            FeatureConfig::prosody(),
+            FeatureConfig::prosody_live(),
+            FeatureConfig::blend(),
+        ][front_end]
+            .clone();
         let (serial, _) = streamed(speech(), &[speech().len()], &cfg);
         prop_assert!(serial.len() > 100);
         prop_assert_eq!(parallel(speech(), &sizes, &cfg), serial);
@@ -170,7 +175,12 @@ fn memory_stays_bounded_on_a_long_stream() {
 /// output 9 frames later.
 #[test]
 fn the_prosody_front_ends_stream_exactly_and_look_ahead_as_documented() {
-    for cfg in [FeatureConfig::prosody(), FeatureConfig::prosody_live()] {
+    for cfg in [
+        FeatureConfig::prosody(),
+        FeatureConfig::prosody_live(),
+        FeatureConfig::blend(),
+        FeatureConfig::blend_live(),
+    ] {
         let whole = extract(speech(), &cfg).expect("batch");
         assert_eq!(whole.len(), batch().len());
         for sizes in [&[1usize][..], &[7, 160, 999], &[4096]] {
@@ -286,4 +296,24 @@ fn the_two_thread_stream_refuses_bad_samples_and_late_pushes() {
         extract(&[0.1; 2000], &FeatureConfig::default()).expect("batch")
     );
     assert_eq!(s.push(&[0.0; 10]), Err(FeatureError::AfterFinish));
+}
+
+/// The blend front end is the bank's features with the frame's own unsmoothed statics in front:
+/// the bank's part equals the prosody front end's, the statics the paper's low-latency ones.
+#[test]
+fn the_blend_is_the_banks_slow_features_behind_the_frames_statics() {
+    use nod::features::prosody::BLEND_STATICS;
+    let blend = extract(speech(), &FeatureConfig::blend()).expect("blend");
+    let bank = extract(speech(), &FeatureConfig::prosody()).expect("prosody");
+    let paper = extract(speech(), &FeatureConfig::low_latency()).expect("paper");
+    assert_eq!(blend.len(), bank.len());
+    for ((b, p), s) in blend.iter().zip(&bank).zip(&paper) {
+        assert_eq!(b.features[BLEND_STATICS..], p.features[BLEND_STATICS..]);
+        assert_eq!(b.features[..BLEND_STATICS], s.features[..BLEND_STATICS]);
+        assert_eq!((b.f0_hz, b.mfcc), (p.f0_hz, p.mfcc));
+    }
+    assert_eq!(
+        FeatureConfig::blend().lookahead_frames(),
+        FeatureConfig::prosody().lookahead_frames()
+    );
 }

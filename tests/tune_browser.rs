@@ -196,7 +196,15 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
         assert!(Instant::now() < deadline, "the clip never ended");
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    assert!(pitch_max <= 0.5 + 0.3, "present pitch reached {pitch_max}°");
+    // nod's part: no setpoint past the limit. The head's: the simulated 0.8 kg head overshoots
+    // a fast setpoint (measured: 1.05° at this 0.5° limit when the pitch setpoint rose from
+    // −0.48° to 0.40° within one 50 ms update of the page's state), so the present angle is
+    // bounded by the limit plus that overshoot, not by the limit.
+    assert!(hi[0] <= 0.5 + 1e-4, "a pitch setpoint reached {}°", hi[0]);
+    assert!(
+        pitch_max <= 0.5 + 1.0,
+        "present pitch reached {pitch_max}° (setpoints {lo:?}..{hi:?})"
+    );
     assert!(
         (0..3).any(|k| hi[k] - lo[k] > 0.3),
         "the setpoints moved: {lo:?}..{hi:?}"

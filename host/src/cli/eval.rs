@@ -52,7 +52,7 @@ pub struct Args {
     #[arg(long, conflicts_with_all = ["model", "features"])]
     low_latency: bool,
     /// With --train / --folds / --by-speaker: the front end to train on (standard, low-latency, prosody,
-    /// prosody-live).
+    /// prosody-live, blend, blend-live).
     #[arg(long, value_enum, default_value_t = FeatureSet::Standard, conflicts_with = "model")]
     features: FeatureSet,
 }

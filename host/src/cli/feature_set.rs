@@ -14,6 +14,10 @@ pub enum FeatureSet {
     Prosody,
     /// The prosody filter bank with no lookahead (live audio).
     ProsodyLive,
+    /// The bank's slower averages and the frame's spectrum, 100 ms of lookahead (files).
+    Blend,
+    /// The blend with no lookahead (live audio).
+    BlendLive,
 }
 
 impl FeatureSet {
@@ -24,6 +28,8 @@ impl FeatureSet {
             Self::LowLatency => FeatureConfig::low_latency(),
             Self::Prosody => FeatureConfig::prosody(),
             Self::ProsodyLive => FeatureConfig::prosody_live(),
+            Self::Blend => FeatureConfig::blend(),
+            Self::BlendLive => FeatureConfig::blend_live(),
         }
     }
 

@@ -21,8 +21,9 @@ pub struct Args {
     /// instead of the 42 model features.
     #[arg(long)]
     raw: bool,
-    /// Front end: standard, low-latency, prosody (the filter bank, 100 ms lookahead) or
-    /// prosody-live (the filter bank for `nod listen`).
+    /// Front end: standard, low-latency, prosody (the filter bank, 100 ms lookahead),
+    /// prosody-live (the filter bank for `nod listen`), blend (the bank beside the frame's
+    /// spectrum: the default model's) or blend-live (the live model's).
     #[arg(long, value_enum, default_value_t = FeatureSet::Standard)]
     features: FeatureSet,
 }
@@ -82,6 +83,7 @@ fn header(raw: bool, set: FeatureSet) -> Vec<String> {
         match set.config().front_end {
             FrontEnd::Paper => names.extend(feature_names()),
             FrontEnd::Prosody => names.extend(nod::features::prosody::feature_names()),
+            FrontEnd::Blend => names.extend(nod::features::prosody::blend_feature_names()),
         }
     }
     names

@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
 use nod::corpus::{self, Clip, Corpus, LoadOptions, Split};
-use nod::features::{FeatureConfig, FrontEnd};
+use nod::features::FeatureConfig;
 use nod::hmm::corpus::train_scheme;
 use nod::hmm::file::HmmModel;
 use nod::hmm::system::observations;
@@ -71,7 +71,8 @@ pub struct Args {
     #[arg(long, default_value_t = TrainConfig::default().hidden)]
     hidden: usize,
     /// No hidden layer: a linear readout fitted in closed form (ridge regression balanced over
-    /// clips); pair it with `--features prosody` or `prosody-live`.
+    /// clips; on `--features blend` or `blend-live`, a blend of two readouts); pair it with a
+    /// front end that holds the prosody bank.
     #[arg(long, conflicts_with_all = ["paper", "hidden"])]
     linear: bool,
     /// Ridge penalty of --linear.
@@ -87,8 +88,9 @@ pub struct Args {
     /// `nod listen`.
     #[arg(long, conflicts_with = "features")]
     low_latency: bool,
-    /// Front end: standard, low-latency, prosody (the filter bank, 100 ms lookahead) or
-    /// prosody-live (the filter bank for `nod listen`).
+    /// Front end: standard, low-latency, prosody (the filter bank, 100 ms lookahead),
+    /// prosody-live (the filter bank for `nod listen`), blend (the bank beside the frame's
+    /// spectrum: the default model's) or blend-live (the live model's).
     #[arg(long, value_enum, default_value_t = FeatureSet::Standard)]
     features: FeatureSet,
     /// Natural frequency of the model's neck, Hz (prosody front ends; default 1.5).
@@ -106,9 +108,12 @@ pub struct Args {
 /// features (where asking for one is an error, not ignored).
 fn neck(args: &Args, features: &FeatureConfig) -> Result<Option<NeckConfig>> {
     let asked = args.neck_hz.is_some() || args.pause_gain.is_some() || args.no_neck;
-    if features.front_end != FrontEnd::Prosody {
+    if !features.front_end.has_bank() {
         if asked {
-            bail!("--neck-hz, --pause-gain and --no-neck need --features prosody or prosody-live");
+            bail!(
+                "--neck-hz, --pause-gain and --no-neck need --features prosody, prosody-live, \
+                 blend or blend-live"
+            );
         }
         return Ok(None);
     }
@@ -138,6 +143,7 @@ pub fn run(args: &Args) -> Result<()> {
     cfg.epochs = args.epochs;
     cfg.seed = args.seed;
     cfg.ridge_lambda = args.ridge_lambda;
+    cfg.front_end = opts.features.front_end;
     cfg.mode = if args.linear {
         Mode::Ridge
     } else if args.paper {
@@ -220,7 +226,7 @@ fn train_hmm(args: &Args, scheme: Scheme) -> Result<()> {
         );
     }
     let set = args.features.or_low_latency(args.low_latency);
-    if matches!(set, FeatureSet::Prosody | FeatureSet::ProsodyLive) {
+    if set.config().front_end.has_bank() {
         bail!(
             "--features {}: the HMMs' audio streams are the paper's MFCC, energy and pitch \
              (use standard or low-latency)",

@@ -14,7 +14,7 @@ pub mod onsets;
 pub mod report;
 
 use crate::corpus::{Angles, Clip, Corpus, Split};
-use crate::features::{FeatureConfig, FrontEnd};
+use crate::features::FeatureConfig;
 use crate::model::Model;
 use crate::model::neck::NeckConfig;
 use crate::model::train::{Mode, TrainConfig, TrainError, train};
@@ -282,7 +282,7 @@ pub fn evaluate(
         (true, false) => "linear-smooth",
         (false, false) => "bp-smooth",
     };
-    let prosody = cfg.features.front_end == FrontEnd::Prosody;
+    let prosody = cfg.features.front_end.has_bank();
     let mut names: Vec<&str> = vec![main];
     let given_prosody_without_neck = !needs_training && !given_neck && prosody;
     if !given_prosody_without_neck {
@@ -346,6 +346,7 @@ pub fn evaluate(
         let trained = |mode: Mode| -> Result<Model, EvalError> {
             let mut t = cfg.training;
             t.mode = mode;
+            t.front_end = cfg.features.front_end;
             let tr = train(train_clips, &t, &mut |_| {})
                 .map_err(|error| EvalError::Train { fold: f + 1, error })?;
             Ok(Model::from_trained(tr, &cfg.features, "", "nod eval", t))

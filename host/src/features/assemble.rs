@@ -5,7 +5,7 @@
 use super::config::{FeatureConfig, FrontEnd};
 use super::context::Context;
 use super::mfcc::Cepstrum;
-use super::prosody::ProsodyBank;
+use super::prosody::{BLEND_STATICS, ProsodyBank};
 use super::stream::Frame;
 use super::viterbi::Decision;
 use super::{FEATURE_DIM, N_MFCC, N_STATIC};
@@ -44,7 +44,8 @@ pub struct Assembly {
     deltas: Context<(Raw, Statics, Statics)>,
     prev_log_f0: Option<f32>,
     bank: ProsodyBank,
-    banked: Context<(Raw, [f32; FEATURE_DIM])>,
+    /// Each frame's bank output and (blend front end) its statics.
+    banked: Context<(Raw, [f32; FEATURE_DIM], Statics)>,
     out: VecDeque<Frame>,
 }
 
@@ -94,8 +95,8 @@ impl Assembly {
 
     /// Runs every stage as far as its context allows.
     pub fn drain(&mut self) {
-        if self.cfg.front_end == FrontEnd::Prosody {
-            return self.drain_prosody();
+        if self.cfg.front_end.has_bank() {
+            return self.drain_bank();
         }
         while self.raw.ready() {
             let s = self.statics_now();
@@ -126,24 +127,35 @@ impl Assembly {
         }
     }
 
-    /// The prosody front end: each raw frame through the bank; a frame's features are the
-    /// bank's output `prosody_lookahead_frames` later (the last one repeats at the end).
-    fn drain_prosody(&mut self) {
+    /// The prosody and blend front ends: each raw frame through the bank; a frame's features
+    /// are the bank's output `prosody_lookahead_frames` later (the last one repeats at the
+    /// end), the blend's statics the frame's own.
+    fn drain_bank(&mut self) {
+        let blend = self.cfg.front_end == FrontEnd::Blend;
         while self.raw.ready() {
             let raw = *self.raw.get(0);
             let features = self.bank.push(raw.cep.log_energy, raw.f0);
-            self.banked.push((raw, features));
+            // The raw context looks neither back nor ahead here (no smoothing, no bridging).
+            let statics = if blend {
+                self.statics_now()
+            } else {
+                [0.0; N_STATIC]
+            };
+            self.banked.push((raw, features, statics));
             self.raw.advance();
         }
         if self.raw.drained() {
             self.banked.finish();
         }
         while self.banked.ready() {
-            let raw = self.banked.get(0).0;
-            let features = self
+            let (raw, _, statics) = *self.banked.get(0);
+            let mut features = self
                 .banked
                 .get(self.cfg.prosody_lookahead_frames as isize)
                 .1;
+            if blend {
+                features[..BLEND_STATICS].copy_from_slice(&statics);
+            }
             self.out.push_back(raw.frame(features));
             self.banked.advance();
         }

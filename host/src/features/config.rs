@@ -34,7 +34,7 @@ pub struct FeatureConfig {
     /// What the model sees: the paper's 42 features, or nod's prosody filter bank.
     #[serde(default)]
     pub front_end: FrontEnd,
-    /// Prosody front end only: frames of the bank's output a frame's features look ahead (its
+    /// Prosody and blend front ends only: frames of the bank's output a frame's features look ahead (its
     /// features are the bank's output that many frames later).
     #[serde(default)]
     pub prosody_lookahead_frames: usize,
@@ -47,9 +47,21 @@ pub enum FrontEnd {
     /// The paper's: 14 statics (smoothed c1..c12, log energy, log F0), deltas, delta-deltas.
     #[default]
     Paper,
-    /// nod's causal prosody filter bank (see [`super::prosody`]): 6 loudness, voicing and
-    /// intonation signals, each through 7 exponential moving averages.
+    /// nod's causal prosody filter bank (see [`super::prosody`]): 7 loudness, voicing and
+    /// intonation signals, each through 6 exponential moving averages.
     Prosody,
+    /// The bank's slower four averages (80 ms to 1 s, its features 14..42, in place) with the
+    /// frame's own spectrum in front: c1..c12, log energy and log F0 (held through unvoiced
+    /// frames), unsmoothed, no lookahead of their own (see [`super::prosody::BLEND_STATICS`]).
+    Blend,
+}
+
+impl FrontEnd {
+    /// Whether its features hold the prosody bank (and with it the speech activity a neck is
+    /// gated by).
+    pub fn has_bank(self) -> bool {
+        matches!(self, Self::Prosody | Self::Blend)
+    }
 }
 
 impl Default for FeatureConfig {
@@ -113,6 +125,25 @@ impl FeatureConfig {
             f0_bridge_frames: 0,
             prosody_lookahead_frames: 0,
             ..Self::default()
+        }
+    }
+}
+
+impl FeatureConfig {
+    /// The blend front end for files: the prosody bank's settings and lookahead, and the
+    /// frame's spectrum.
+    pub fn blend() -> Self {
+        Self {
+            front_end: FrontEnd::Blend,
+            ..Self::prosody()
+        }
+    }
+
+    /// The blend front end for live audio: the live bank's settings, no lookahead.
+    pub fn blend_live() -> Self {
+        Self {
+            front_end: FrontEnd::Blend,
+            ..Self::prosody_live()
         }
     }
 }
@@ -198,7 +229,7 @@ impl FeatureConfig {
             "mfcc_smoothing_half_width + f0_bridge_frames",
             (self.mfcc_smoothing_half_width + self.f0_bridge_frames) as f64,
             paper_only,
-            "0 with the prosody front end (it reads neither)",
+            "0 with the prosody and blend front ends (they read neither)",
         )?;
         for (key, v) in [
             ("silence_threshold", self.silence_threshold),
@@ -217,7 +248,8 @@ impl FeatureConfig {
     /// windows (deltas of deltas). On the prosody front end: the Viterbi lag, then the bank's
     /// lookahead.
     pub fn lookahead_frames(&self) -> usize {
-        if self.front_end == FrontEnd::Prosody {
+        if self.front_end.has_bank() {
+            // The blend's statics are the frame's own: no lookahead beyond the bank's.
             return self.viterbi_lag_frames + self.prosody_lookahead_frames;
         }
         self.viterbi_lag_frames

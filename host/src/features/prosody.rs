@@ -164,6 +164,21 @@ pub fn feature_names() -> impl Iterator<Item = String> {
     })
 }
 
+/// Features of the blend front end taken from the frame's spectrum: the paper's 14 statics, in
+/// place of the bank's two fastest averages (10 and 30 ms), which the statics' energy and F0
+/// already hold.
+pub const BLEND_STATICS: usize = super::N_STATIC;
+const _: () = assert!(BLEND_STATICS == 2 * N_SIGNALS);
+
+/// Column names of the blend front end's 42 features: the paper's statics, then the bank's
+/// features from [`BLEND_STATICS`] on.
+pub fn blend_feature_names() -> impl Iterator<Item = String> {
+    super::feature_names()
+        .into_iter()
+        .take(BLEND_STATICS)
+        .chain(feature_names().skip(BLEND_STATICS))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -278,7 +278,7 @@ impl Model {
     /// The model with its output going through `neck` (a prosody front end's speech activity
     /// drives the neck's gate, so a model on the paper's features cannot have one).
     pub fn with_neck(mut self, neck: Option<NeckConfig>) -> Self {
-        self.neck = neck.filter(|_| self.features.front_end == FrontEnd::Prosody);
+        self.neck = neck.filter(|_| self.features.front_end.has_bank());
         self
     }
 
@@ -321,8 +321,10 @@ impl Model {
         let raw = self.predict(features);
         match (self.features.front_end, self.neck) {
             (FrontEnd::Paper, _) => moving_average(&raw, OUTPUT_SMOOTHING_FRAMES),
-            (FrontEnd::Prosody, Some(neck)) => Neck::apply(neck, self.rest(), &raw, features),
-            (FrontEnd::Prosody, None) => raw,
+            (FrontEnd::Prosody | FrontEnd::Blend, Some(neck)) => {
+                Neck::apply(neck, self.rest(), &raw, features)
+            }
+            (FrontEnd::Prosody | FrontEnd::Blend, None) => raw,
         }
     }
 
@@ -460,9 +462,10 @@ impl Model {
             .ok_or_else(|| invalid("weights do not fit the shape".into()))?;
         if let Some(neck) = &file.neck {
             neck.check().map_err(invalid)?;
-            if file.features.front_end != FrontEnd::Prosody {
+            if !file.features.front_end.has_bank() {
                 return Err(invalid(
-                    "a neck needs the prosody front end (its speech activity drives the gate)"
+                    "a neck needs the prosody or blend front end (its speech activity drives \
+                     the gate)"
                         .into(),
                 ));
             }
@@ -566,7 +569,7 @@ mod tests {
     }
 
     #[test]
-    fn a_neck_is_kept_checked_and_only_on_a_prosody_front_end() {
+    fn a_neck_is_kept_checked_and_only_on_a_front_end_with_the_bank() {
         let default: serde_json::Value =
             serde_json::from_str(include_str!("../../../assets/model/nod-default.json"))
                 .expect("json");
@@ -591,7 +594,7 @@ mod tests {
         let paper_with_neck = signed(|v| {
             v["neck"] = serde_json::json!({"natural_hz": 3.0, "pause_gain": 0.2});
         });
-        assert!(refused(&paper_with_neck).contains("a neck needs the prosody front end"));
+        assert!(refused(&paper_with_neck).contains("a neck needs the prosody or blend front end"));
         // And a model on the paper's features is never given one.
         let paper = Model::from_json(&bundled().to_string(), Path::new("p.json")).expect("loads");
         assert_eq!(paper.neck, None);

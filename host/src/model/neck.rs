@@ -18,11 +18,15 @@
 
 use crate::corpus::Angles;
 use crate::features::FEATURE_DIM;
-use crate::features::prosody::{N_SIGNALS, TIME_CONSTANTS_FRAMES};
+use crate::features::prosody::{BLEND_STATICS, N_SIGNALS, TIME_CONSTANTS_FRAMES};
 
-/// Feature index of the prosody bank's speech activity averaged over 20 frames (200 ms).
+/// Feature index of the prosody bank's speech activity averaged over 20 frames (200 ms), on
+/// both front ends that hold the bank (the blend keeps the bank's features past its statics in
+/// place).
 pub const GATE_FEATURE: usize = 3 * N_SIGNALS + 2;
-const _: () = assert!(TIME_CONSTANTS_FRAMES[3] == 20.0 && GATE_FEATURE < FEATURE_DIM);
+const _: () = assert!(
+    TIME_CONSTANTS_FRAMES[3] == 20.0 && GATE_FEATURE < FEATURE_DIM && GATE_FEATURE >= BLEND_STATICS
+);
 
 /// Seconds per frame.
 const DT_S: f32 = 0.01;

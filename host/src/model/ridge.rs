@@ -19,14 +19,53 @@ use nalgebra::DMatrix;
 /// blown up into noise).
 const MIN_CLIP_STD_DEG: f64 = 0.05;
 
+/// One readout of a blend: fitted on `columns` only, with penalty `lambda`, and weighing
+/// `weight` in the sum.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Block {
+    /// The features it reads.
+    pub columns: std::ops::Range<usize>,
+    /// Its ridge penalty.
+    pub lambda: f64,
+    /// Its share of the blended output.
+    pub weight: f64,
+}
+
 /// Fits the readout on the valid frames of `clips` with penalty `lambda`.
 pub fn fit(clips: &[&Clip], lambda: f64) -> Result<Trained, TrainError> {
-    if !(lambda.is_finite() && lambda >= 0.0) {
-        return Err(TrainError::Setting {
-            key: "ridge_lambda",
-            value: lambda,
-            allowed: "a finite value ≥ 0",
-        });
+    let all = Block {
+        columns: 0..FEATURE_DIM,
+        lambda,
+        weight: 1.0,
+    };
+    fit_blocks(clips, &[all])
+}
+
+/// Fits one readout per block, each on its own columns and scaled as [`fit`] scales its
+/// output, and blends them into a single linear readout, scaled again the same way (the sum of
+/// partly independent readouts moves less than each). On a small corpus two readouts of
+/// different views of the voice, averaged, follow a new speaker better than one fitted on both
+/// views at once, which fits the training speakers' coincidences in both (README "The default
+/// model").
+pub fn fit_blocks(clips: &[&Clip], blocks: &[Block]) -> Result<Trained, TrainError> {
+    for b in blocks {
+        if !(b.lambda.is_finite() && b.lambda >= 0.0) {
+            return Err(TrainError::Setting {
+                key: "ridge_lambda",
+                value: b.lambda,
+                allowed: "a finite value ≥ 0",
+            });
+        }
+        if !(b.weight.is_finite() && b.weight > 0.0)
+            || b.columns.is_empty()
+            || b.columns.end > FEATURE_DIM
+        {
+            return Err(TrainError::Setting {
+                key: "blend block",
+                value: b.weight,
+                allowed: "a weight > 0 over a non-empty range of the 42 features",
+            });
+        }
     }
     let used: Vec<&Clip> = clips
         .iter()
@@ -53,7 +92,7 @@ pub fn fit(clips: &[&Clip], lambda: f64) -> Result<Trained, TrainError> {
     }
     let std = std.map(|v| v.sqrt().max(1e-6));
     // Per clip: its weight per frame and its angles' deviations.
-    let mut rows: Vec<([f64; FEATURE_DIM], [f64; 3], f64)> = Vec::with_capacity(count as usize);
+    let mut rows: Vec<Row> = Vec::with_capacity(count as usize);
     let mut clip_std: Vec<[f64; 3]> = Vec::with_capacity(used.len());
     for c in &used {
         let valid: Vec<&[f32; 3]> = c.valid_frames().map(|(_, a)| a).collect();
@@ -74,18 +113,32 @@ pub fn fit(clips: &[&Clip], lambda: f64) -> Result<Trained, TrainError> {
             rows.push((x, std::array::from_fn(|k| f64::from(a[k]) / s[k]), w));
         }
     }
-    let (w, b) = solve(&rows, lambda).ok_or(TrainError::NoFrames)?;
-    // Scale each axis so its fitted output has the median clip's deviation.
-    let fitted_std: [f64; 3] = std::array::from_fn(|k| {
-        let out =
-            |x: &[f64; FEATURE_DIM]| b[k] + (0..FEATURE_DIM).map(|j| w[k][j] * x[j]).sum::<f64>();
-        let m: f64 = rows.iter().map(|(x, _, wi)| wi * out(x)).sum();
-        let v: f64 = rows
+    let (mut w, mut b): Weights = ([[0.0; FEATURE_DIM]; 3], [0.0; 3]);
+    for block in blocks {
+        let masked: Vec<Row> = rows
             .iter()
-            .map(|(x, _, wi)| wi * (out(x) - m).powi(2))
-            .sum();
-        v.sqrt().max(1e-9)
-    });
+            .map(|(x, y, wi)| {
+                let x = std::array::from_fn(|j| {
+                    if block.columns.contains(&j) {
+                        x[j]
+                    } else {
+                        0.0
+                    }
+                });
+                (x, *y, *wi)
+            })
+            .collect();
+        let (bw, bb) = solve(&masked, block.lambda).ok_or(TrainError::NoFrames)?;
+        let s = fitted_std(&masked, &(bw, bb));
+        for k in 0..3 {
+            for j in 0..FEATURE_DIM {
+                w[k][j] += block.weight * bw[k][j] / s[k];
+            }
+            b[k] += block.weight * bb[k] / s[k];
+        }
+    }
+    // Scale each axis so its fitted output has the median clip's deviation.
+    let fitted_std = fitted_std(&rows, &(w, b));
     let median_std: [f64; 3] = std::array::from_fn(|k| {
         let mut s: Vec<f64> = clip_std.iter().map(|c| c[k]).collect();
         s.sort_by(f64::total_cmp);
@@ -119,9 +172,25 @@ pub fn fit(clips: &[&Clip], lambda: f64) -> Result<Trained, TrainError> {
 }
 
 type Weights = ([[f64; FEATURE_DIM]; 3], [f64; 3]);
+/// A training frame: z-normalised features, scaled angles, weight.
+type Row = ([f64; FEATURE_DIM], [f64; 3], f64);
+
+/// Per axis, the weighted standard deviation of the readout's output over `rows`.
+fn fitted_std(rows: &[Row], (w, b): &Weights) -> [f64; 3] {
+    std::array::from_fn(|k| {
+        let out =
+            |x: &[f64; FEATURE_DIM]| b[k] + (0..FEATURE_DIM).map(|j| w[k][j] * x[j]).sum::<f64>();
+        let m: f64 = rows.iter().map(|(x, _, wi)| wi * out(x)).sum();
+        let v: f64 = rows
+            .iter()
+            .map(|(x, _, wi)| wi * (out(x) - m).powi(2))
+            .sum();
+        v.sqrt().max(1e-9)
+    })
+}
 
 /// Weighted ridge normal equations, centred so the intercept is not penalised.
-fn solve(rows: &[([f64; FEATURE_DIM], [f64; 3], f64)], lambda: f64) -> Option<Weights> {
+fn solve(rows: &[Row], lambda: f64) -> Option<Weights> {
     let total: f64 = rows.iter().map(|r| r.2).sum();
     let mut xm = [0.0; FEATURE_DIM];
     let mut ym = [0.0; 3];
@@ -243,6 +312,52 @@ mod tests {
                 "axis {k}: amplitude ratio {ratio}"
             );
         }
+    }
+
+    #[test]
+    fn a_blend_weighs_each_blocks_readout_and_reads_nothing_outside_its_blocks() {
+        // Pitch follows feature 3 (block A) and feature 30 (block B) equally.
+        let truth = |f: &[f32; FEATURE_DIM]| [f[3] + f[30], 0.0, 0.0];
+        let clips = [clip("a", 900, 1, truth), clip("b", 700, 2, truth)];
+        let refs: Vec<&Clip> = clips.iter().collect();
+        let block = |columns, weight| Block {
+            columns,
+            lambda: 1e-6,
+            weight,
+        };
+        let gains = |blocks: &[Block]| {
+            let t = fit_blocks(&refs, blocks).expect("fit");
+            // Response to a unit step of one raw feature, other features at their means.
+            move |j: usize| {
+                let n = &t.normalisation;
+                let mut x: [f32; FEATURE_DIM] = std::array::from_fn(|_| 0.0);
+                x[j] = 1.0 / n.input_std[j];
+                let mut y = [0.0f32; 3];
+                t.net.forward_one(&x, &mut [], &mut y);
+                let mut zero = [0.0f32; 3];
+                t.net.forward_one(&[0.0; FEATURE_DIM], &mut [], &mut zero);
+                ((y[0] - zero[0]) * n.output_std[0]) as f64
+            }
+        };
+        let a_only = gains(&[block(0..14, 1.0)]);
+        assert!(
+            a_only(30).abs() < 1e-9,
+            "block A read feature 30: {}",
+            a_only(30)
+        );
+        assert!(a_only(3) > 0.1);
+        // 0.3 · A + 0.7 · B: each block alone explains half the motion, so the blend's steps
+        // are in the ratio of the weights.
+        let blend = gains(&[block(14..42, 0.7), block(0..14, 0.3)]);
+        let ratio = blend(3) / blend(30);
+        assert!((ratio - 0.3 / 0.7).abs() < 0.02, "step ratio {ratio}");
+        assert!(
+            blend(10).abs() < 0.02 * blend(30),
+            "an unrelated feature: {}",
+            blend(10)
+        );
+        let bad = fit_blocks(&refs, &[block(0..0, 1.0)]).expect_err("an empty block");
+        assert!(bad.to_string().contains("blend block"), "{bad}");
     }
 
     #[test]

@@ -11,9 +11,11 @@
 
 pub use super::fitted::{Normalisation, TrainError, Trained};
 use super::mlp::{Loss, Mlp, Shape};
+use super::ridge::Block;
 use super::scg::{Objective, Scg, Settings};
 use crate::corpus::Clip;
-use crate::features::FEATURE_DIM;
+use crate::features::prosody::BLEND_STATICS;
+use crate::features::{FEATURE_DIM, FrontEnd};
 use ndarray::Array2;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
@@ -36,6 +38,38 @@ pub enum Mode {
 /// chosen on leave-one-clip-out, before the corpus had 34 speakers.
 pub const RIDGE_LAMBDA: f64 = 1.0;
 
+/// The blend front end's readout ([`FrontEnd::Blend`]): this share from the prosody bank's
+/// features (penalty [`TrainConfig::ridge_lambda`]), the rest from the frame's spectrum
+/// (penalty [`BLEND_SPECTRUM_LAMBDA`]). Chosen with `cargo run --release --example
+/// blend_search` on the even half of the corpus's speakers (README "The default model").
+pub const BLEND_BANK_WEIGHT: f64 = 0.3;
+/// Ridge penalty of the blend's spectral readout.
+pub const BLEND_SPECTRUM_LAMBDA: f64 = 10.0;
+
+/// The ridge blocks of a linear readout on `front_end`: one over all features, or the blend's
+/// two.
+pub fn ridge_blocks(front_end: FrontEnd, lambda: f64) -> Vec<Block> {
+    match front_end {
+        FrontEnd::Blend => vec![
+            Block {
+                columns: BLEND_STATICS..FEATURE_DIM,
+                lambda,
+                weight: BLEND_BANK_WEIGHT,
+            },
+            Block {
+                columns: 0..BLEND_STATICS,
+                lambda: BLEND_SPECTRUM_LAMBDA,
+                weight: 1.0 - BLEND_BANK_WEIGHT,
+            },
+        ],
+        FrontEnd::Paper | FrontEnd::Prosody => vec![Block {
+            columns: 0..FEATURE_DIM,
+            lambda,
+            weight: 1.0,
+        }],
+    }
+}
+
 /// Training settings.
 #[derive(Debug, Clone, Copy)]
 #[non_exhaustive]
@@ -56,6 +90,9 @@ pub struct TrainConfig {
     pub threads: usize,
     /// Ridge penalty λ of [`Mode::Ridge`] (per unit of total frame weight).
     pub ridge_lambda: f64,
+    /// The front end the clips' features come from: on the blend's, [`Mode::Ridge`] fits
+    /// [`ridge_blocks`].
+    pub front_end: FrontEnd,
 }
 
 impl Default for TrainConfig {
@@ -69,6 +106,7 @@ impl Default for TrainConfig {
             validation_fraction: 0.15,
             threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
             ridge_lambda: RIDGE_LAMBDA,
+            front_end: FrontEnd::Paper,
         }
     }
 }
@@ -112,7 +150,8 @@ pub fn train(
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Trained, TrainError> {
     if cfg.mode == Mode::Ridge {
-        let trained = super::ridge::fit(clips, cfg.ridge_lambda)?;
+        let blocks = ridge_blocks(cfg.front_end, cfg.ridge_lambda);
+        let trained = super::ridge::fit_blocks(clips, &blocks)?;
         progress(Progress {
             epoch: 1,
             epochs: 1,
