@@ -18,23 +18,31 @@ fn batch() -> &'static [Frame] {
     FRAMES.get_or_init(|| extract(speech(), &FeatureConfig::default()).expect("batch"))
 }
 
-/// Streams `audio` in chunks cycling through `sizes`, recording when each frame came out.
-fn streamed(audio: &[f32], sizes: &[usize], cfg: &FeatureConfig) -> (Vec<Frame>, Vec<u64>) {
-    let mut s = FeatureStream::new(cfg).expect("stream");
-    let (mut frames, mut released_at) = (Vec::new(), Vec::new());
+/// Calls `push` with `audio` cut in chunks cycling through `sizes`, and the samples pushed so
+/// far after each.
+fn in_chunks(audio: &[f32], sizes: &[usize], mut push: impl FnMut(&[f32], u64)) {
     let mut at = 0usize;
     for &n in sizes.iter().cycle() {
         if at >= audio.len() {
             break;
         }
         let end = (at + n).min(audio.len());
-        s.push(&audio[at..end]).expect("push");
+        push(&audio[at..end], end as u64);
         at = end;
+    }
+}
+
+/// Streams `audio` in chunks cycling through `sizes`, recording when each frame came out.
+fn streamed(audio: &[f32], sizes: &[usize], cfg: &FeatureConfig) -> (Vec<Frame>, Vec<u64>) {
+    let mut s = FeatureStream::new(cfg).expect("stream");
+    let (mut frames, mut released_at) = (Vec::new(), Vec::new());
+    in_chunks(audio, sizes, |chunk, at| {
+        s.push(chunk).expect("push");
         while let Some(f) = s.pop() {
             frames.push(f);
-            released_at.push(at as u64);
+            released_at.push(at);
         }
-    }
+    });
     s.finish();
     while let Some(f) = s.pop() {
         frames.push(f);
@@ -47,16 +55,10 @@ fn streamed(audio: &[f32], sizes: &[usize], cfg: &FeatureConfig) -> (Vec<Frame>,
 fn parallel(audio: &[f32], sizes: &[usize], cfg: &FeatureConfig) -> Vec<Frame> {
     let mut s = ParallelStream::new(cfg).expect("stream");
     let mut frames = Vec::new();
-    let mut at = 0usize;
-    for &n in sizes.iter().cycle() {
-        if at >= audio.len() {
-            break;
-        }
-        let end = (at + n).min(audio.len());
-        s.push(&audio[at..end]).expect("push");
-        at = end;
+    in_chunks(audio, sizes, |chunk, _| {
+        s.push(chunk).expect("push");
         frames.extend(std::iter::from_fn(|| s.pop()));
-    }
+    });
     s.finish().expect("finish");
     frames.extend(std::iter::from_fn(|| s.pop()));
     frames
