@@ -79,7 +79,6 @@ impl CepstrumTrack {
 pub struct PitchTrack {
     x: Vec<f32>,
     x_start: u64,
-    received: u64,
     dec: Vec<f32>,
     dec_start: u64,
     peak: f32,
@@ -114,7 +113,6 @@ impl PitchTrack {
             window: vec![0.0; pitch.span()],
             x: Vec::with_capacity(4 * COMPACT_AFTER),
             x_start: 0,
-            received: 0,
             dec: Vec::with_capacity(4 * COMPACT_AFTER),
             dec_start: 0,
             peak: PEAK_FLOOR,
@@ -139,8 +137,7 @@ impl PitchTrack {
     /// Feeds samples (already in 16-bit units) and hands over the decisions they complete.
     pub fn push(&mut self, scaled: &[f32], out: &mut impl FnMut(Decision)) {
         self.x.extend_from_slice(scaled);
-        self.received += scaled.len() as u64;
-        while self.received >= self.analysis_needs(self.next_frame) {
+        while self.received() >= self.analysis_needs(self.next_frame) {
             self.analyse_next(out);
         }
         self.compact();
@@ -148,7 +145,7 @@ impl PitchTrack {
 
     /// The end of the signal: analyses the remaining whole windows and flushes the path.
     pub fn finish(&mut self, out: &mut impl FnMut(Decision)) {
-        while self.next_frame < whole_windows(self.received) {
+        while self.next_frame < whole_windows(self.received()) {
             self.analyse_next(out);
         }
         self.viterbi.finish(out);
@@ -159,8 +156,13 @@ impl PitchTrack {
         self.x.len() + self.dec.len()
     }
 
+    /// Samples pushed so far.
+    fn received(&self) -> u64 {
+        self.x_start + self.x.len() as u64
+    }
+
     fn sample(&self, i: i64) -> f32 {
-        if i < 0 || i as u64 >= self.received {
+        if i < 0 || i as u64 >= self.received() {
             0.0
         } else {
             self.x[(i as u64 - self.x_start) as usize]
@@ -176,7 +178,7 @@ impl PitchTrack {
         // Decimated sample j reads x[2j - HALF_TAPS ..= 2j + HALF_TAPS].
         let lo = 2 * have as i64 - HALF_TAPS as i64;
         let hi = 2 * (end as i64 - 1) + HALF_TAPS as i64;
-        if lo >= self.x_start as i64 && (hi as u64) < self.received {
+        if lo >= self.x_start as i64 && (hi as u64) < self.received() {
             let a = (lo as u64 - self.x_start) as usize;
             let b = (hi as u64 - self.x_start) as usize;
             self.decimator.run(&self.x[a..=b], &mut self.dec);
@@ -195,7 +197,7 @@ impl PitchTrack {
 
     fn analyse_next(&mut self, out: &mut impl FnMut(Decision)) {
         let k = self.next_frame;
-        let peak_end = self.analysis_needs(k).min(self.received);
+        let peak_end = self.analysis_needs(k).min(self.received());
         if peak_end > self.peak_upto {
             let (a, b) = (self.peak_upto - self.x_start, peak_end - self.x_start);
             self.peak = self.peak.max(max_abs(&self.x[a as usize..b as usize]));

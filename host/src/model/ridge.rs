@@ -115,21 +115,9 @@ pub fn fit_blocks(clips: &[&Clip], blocks: &[Block]) -> Result<Trained, TrainErr
     }
     let (mut w, mut b): Weights = ([[0.0; FEATURE_DIM]; 3], [0.0; 3]);
     for block in blocks {
-        let masked: Vec<Row> = rows
-            .iter()
-            .map(|(x, y, wi)| {
-                let x = std::array::from_fn(|j| {
-                    if block.columns.contains(&j) {
-                        x[j]
-                    } else {
-                        0.0
-                    }
-                });
-                (x, *y, *wi)
-            })
-            .collect();
-        let (bw, bb) = solve(&masked, block.lambda).ok_or(TrainError::NoFrames)?;
-        let s = fitted_std(&masked, &(bw, bb));
+        let (bw, bb) = solve(&rows, &block.columns, block.lambda).ok_or(TrainError::NoFrames)?;
+        // Its weights outside its columns are 0: its output is the same on every row.
+        let s = fitted_std(&rows, &(bw, bb));
         for k in 0..3 {
             for j in 0..FEATURE_DIM {
                 w[k][j] += block.weight * bw[k][j] / s[k];
@@ -189,14 +177,16 @@ fn fitted_std(rows: &[Row], (w, b): &Weights) -> [f64; 3] {
     })
 }
 
-/// Weighted ridge normal equations, centred so the intercept is not penalised.
-fn solve(rows: &[Row], lambda: f64) -> Option<Weights> {
+/// Weighted ridge normal equations, centred so the intercept is not penalised, on the features
+/// in `columns` (the others read as 0, so their weights come out 0).
+fn solve(rows: &[Row], columns: &std::ops::Range<usize>, lambda: f64) -> Option<Weights> {
     let total: f64 = rows.iter().map(|r| r.2).sum();
+    let at = |x: &[f64; FEATURE_DIM], j: usize| if columns.contains(&j) { x[j] } else { 0.0 };
     let mut xm = [0.0; FEATURE_DIM];
     let mut ym = [0.0; 3];
     for (x, y, w) in rows {
-        for j in 0..FEATURE_DIM {
-            xm[j] += w * x[j] / total;
+        for (j, m) in xm.iter_mut().enumerate() {
+            *m += w * at(x, j) / total;
         }
         for k in 0..3 {
             ym[k] += w * y[k] / total;
@@ -205,7 +195,7 @@ fn solve(rows: &[Row], lambda: f64) -> Option<Weights> {
     let mut a = DMatrix::<f64>::zeros(FEATURE_DIM, FEATURE_DIM);
     let mut c = DMatrix::<f64>::zeros(FEATURE_DIM, 3);
     for (x, y, w) in rows {
-        let xc: [f64; FEATURE_DIM] = std::array::from_fn(|j| x[j] - xm[j]);
+        let xc: [f64; FEATURE_DIM] = std::array::from_fn(|j| at(x, j) - xm[j]);
         for i in 0..FEATURE_DIM {
             let wx = w / total * xc[i];
             for (j, xj) in xc.iter().enumerate() {
