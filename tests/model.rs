@@ -503,6 +503,13 @@ fn leave_one_speaker_out_holds_out_every_clip_of_the_speaker() {
         .find(|m| m["name"] == "linear-neck")
         .expect("the default recipe, readout and neck, is evaluated");
     assert!(neck["sync_gain_se"].as_f64().is_some(), "{neck}");
+    let textured = v["methods"]
+        .as_array()
+        .expect("methods")
+        .iter()
+        .find(|m| m["name"] == "linear-texture")
+        .expect("the readout and neck with a pause texture are evaluated");
+    assert!(textured["sync_gain_se"].as_f64().is_some(), "{textured}");
 }
 
 #[test]
@@ -540,6 +547,27 @@ fn nod_train_gives_a_prosody_model_its_neck_or_refuses_why_not() {
         err.contains("--neck-hz / --pause-gain: neck.natural_hz = 50 is outside"),
         "{err}"
     );
+    let err = go(
+        train(&["--features", "prosody", "--texture-hz", "50"]),
+        false,
+    );
+    assert!(
+        err.contains("--texture-hz 50: outside 0.05..=5 Hz"),
+        "{err}"
+    );
+    // Whether a texture is needed depends on the clips (texture::fit's unit tests cover both);
+    // either way the command says which, and a texture has the frequency asked for.
+    let args = train(&["--features", "prosody", "--texture-hz", "1"]);
+    let out = nod(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(out.status.success());
+    let said = String::from_utf8_lossy(&out.stderr);
+    match &neck_of()["texture"] {
+        serde_json::Value::Null => assert!(said.contains("no pause texture"), "{said}"),
+        t => {
+            assert_eq!(t["hz"], 1.0, "{t}");
+            assert!(said.contains("pause texture 1 Hz"), "{said}");
+        }
+    }
     let err = go(train(&["--pause-gain", "0.5"]), false);
     assert!(
         err.contains("need --features prosody, prosody-live, blend or blend-live"),

@@ -93,6 +93,7 @@ fn main() {
                     .with_neck(neck.map(|(natural_hz, pause_gain)| NeckConfig {
                         natural_hz,
                         pause_gain,
+                        texture: None,
                     }));
                 for (test, r) in corpus.clips.iter().zip(&references) {
                     if test.speaker == *who {

@@ -1,6 +1,6 @@
 //! `nod train --corpus DIR [-o MODEL] [--method network|hmm-hand4|hmm-hand6|hmm-kmeans8]
 //! [--epochs N] [--seed S] [--paper | --linear] [--hidden H] [--features SET] [--neck-hz HZ]
-//! [--pause-gain G | --no-neck]`.
+//! [--pause-gain G] [--texture-hz HZ] [--no-neck]`.
 
 use super::feature_set::FeatureSet;
 use anyhow::{Context, Result, bail};
@@ -14,6 +14,7 @@ use nod::hmm::system::observations;
 use nod::labels::Scheme;
 use nod::model::Model;
 use nod::model::neck::NeckConfig;
+use nod::model::texture;
 use nod::model::train::{Mode, TrainConfig, train};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -93,7 +94,7 @@ pub struct Args {
     /// spectrum: the default model's) or blend-live (the live model's).
     #[arg(long, value_enum, default_value_t = FeatureSet::Standard)]
     features: FeatureSet,
-    /// Natural frequency of the model's neck, Hz (prosody front ends; default 1.5).
+    /// Natural frequency of the model's neck, Hz (prosody front ends; default 3).
     #[arg(long, conflicts_with = "no_neck")]
     neck_hz: Option<f32>,
     /// Share of the motion the neck keeps in pauses, 0..=1 (prosody front ends; default 0.2).
@@ -102,17 +103,25 @@ pub struct Args {
     /// No neck: the readout's output as it is (prosody front ends).
     #[arg(long)]
     no_neck: bool,
+    /// A pause texture in the neck at this corner frequency, Hz (1 was chosen on half of the
+    /// corpus's speakers), its amplitude fitted on the training clips: the head keeps moving in
+    /// the gaps of talk as real heads do, at some cost in following the speech (README).
+    #[arg(long, conflicts_with = "no_neck")]
+    texture_hz: Option<f32>,
 }
 
 /// The neck the arguments ask for: the default on a prosody front end, none on the paper's
 /// features (where asking for one is an error, not ignored).
 fn neck(args: &Args, features: &FeatureConfig) -> Result<Option<NeckConfig>> {
-    let asked = args.neck_hz.is_some() || args.pause_gain.is_some() || args.no_neck;
+    let asked = args.neck_hz.is_some()
+        || args.pause_gain.is_some()
+        || args.no_neck
+        || args.texture_hz.is_some();
     if !features.front_end.has_bank() {
         if asked {
             bail!(
-                "--neck-hz, --pause-gain and --no-neck need --features prosody, prosody-live, \
-                 blend or blend-live"
+                "--neck-hz, --pause-gain, --no-neck and --texture-hz need --features prosody, \
+                 prosody-live, blend or blend-live"
             );
         }
         return Ok(None);
@@ -123,10 +132,26 @@ fn neck(args: &Args, features: &FeatureConfig) -> Result<Option<NeckConfig>> {
     let n = NeckConfig {
         natural_hz: args.neck_hz.unwrap_or(NeckConfig::DEFAULT.natural_hz),
         pause_gain: args.pause_gain.unwrap_or(NeckConfig::DEFAULT.pause_gain),
+        texture: None,
     };
     n.check()
         .map_err(|e| anyhow::anyhow!("--neck-hz / --pause-gain: {e}"))?;
     Ok(Some(n))
+}
+
+/// The pause texture's corner frequency the arguments ask for, checked before training.
+fn texture_hz(args: &Args) -> Result<Option<f32>> {
+    let Some(hz) = args.texture_hz else {
+        return Ok(None);
+    };
+    if !texture::HZ_RANGE.contains(&hz) {
+        bail!(
+            "--texture-hz {hz}: outside {}..={} Hz",
+            texture::HZ_RANGE.start(),
+            texture::HZ_RANGE.end()
+        );
+    }
+    Ok(Some(hz))
 }
 
 /// Runs the command.
@@ -136,6 +161,7 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let features = args.features.or_low_latency(args.low_latency).config();
     let neck = neck(args, &features)?;
+    let texture_hz = texture_hz(args)?;
     let (corpus, opts) = load(args, features)?;
     let clips = training_clips(args, &corpus);
     let mut cfg = TrainConfig::default();
@@ -171,6 +197,29 @@ pub fn run(args: &Args) -> Result<()> {
         cfg,
     )
     .with_neck(neck);
+    let model = match texture_hz {
+        Some(hz) => {
+            let fitted = texture::fit(&model, &clips, hz);
+            match &fitted {
+                Some(f) => eprintln!(
+                    "nod: pause texture {} Hz, {:.2}/{:.2}/{:.2}° (pitch/yaw/roll): the training \
+                     clips' stillness ratio {:.3} with it (real heads {:.3})",
+                    f.texture.hz,
+                    f.texture.deg[0],
+                    f.texture.deg[1],
+                    f.texture.deg[2],
+                    f.ratio,
+                    f.real_ratio
+                ),
+                None => eprintln!(
+                    "nod: no pause texture: the model already moves in the training clips' \
+                     pauses as much as their heads do"
+                ),
+            }
+            model.with_texture(fitted.map(|f| f.texture))
+        }
+        None => model,
+    };
     model.save(&args.output)?;
     eprintln!(
         "nod: trained on {} clips ({} for validation), {} epochs (kept epoch {}), {:.1} s → {}",
@@ -210,6 +259,7 @@ fn network_only_flags(args: &Args) -> Vec<&'static str> {
         (args.neck_hz.is_some(), "--neck-hz"),
         (args.pause_gain.is_some(), "--pause-gain"),
         (args.no_neck, "--no-neck"),
+        (args.texture_hz.is_some(), "--texture-hz"),
     ];
     given.iter().filter(|g| g.0).map(|g| g.1).collect()
 }

@@ -252,6 +252,24 @@ fn std_dev(a: &[f64]) -> f64 {
     (a.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n).sqrt()
 }
 
+/// Mean angular speed in the frames `speech` marks false over that in the frames it marks
+/// true (the module's `stillness_ratio`); `None` without both kinds of frame or motion in speech.
+pub fn stillness_ratio(x: &[Angles], speech: &[bool]) -> Option<f64> {
+    let n = x.len().min(speech.len());
+    let sp = speed(&x[..n]);
+    let mean_where = |want: bool| -> Option<f64> {
+        let v: Vec<f64> = (0..n)
+            .filter(|&i| speech[i] == want)
+            .map(|i| sp[i])
+            .collect();
+        kinematics::mean(&v)
+    };
+    match (mean_where(false), mean_where(true)) {
+        (Some(quiet), Some(talk)) if talk > 0.0 => Some(quiet / talk),
+        _ => None,
+    }
+}
+
 /// Angular speed per frame, degrees per second (0 for the first frame).
 fn speed(x: &[Angles]) -> Vec<f64> {
     std::iter::once(0.0)
@@ -418,18 +436,7 @@ pub fn score(pred: &[Angles], reference: &Reference<'_>, seed: u64) -> Scores {
     let m = (3 * idx.len()) as f64;
     let cca = cca_on_valid(|i| pred[i], truth, valid);
     let cca_control = cca_on_valid(|i| pred[n - 1 - i], truth, valid);
-    let sp = speed(pred);
-    let mean_where = |s: &[f64], want: bool| -> Option<f64> {
-        let v: Vec<f64> = (0..n)
-            .filter(|&i| speech[i] == want)
-            .map(|i| s[i])
-            .collect();
-        kinematics::mean(&v)
-    };
-    let stillness_ratio = match (mean_where(&sp, false), mean_where(&sp, true)) {
-        (Some(quiet), Some(talk)) if talk > 0.0 => Some(quiet / talk),
-        _ => None,
-    };
+    let stillness_ratio = stillness_ratio(pred, speech);
     // Derivatives where the real track is valid, so both sides cover the same frames.
     let k = kinematics::kinematics(pred, valid);
     let (hellinger_speed, hellinger_accel) =

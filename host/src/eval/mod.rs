@@ -47,6 +47,10 @@ pub struct EvalConfig {
     pub features: FeatureConfig,
     /// The neck of the `linear-neck` method (trained on a prosody front end).
     pub neck: NeckConfig,
+    /// The corner frequency of the `linear-texture` method's pause texture (`linear-neck` with
+    /// a texture fitted per fold on the training clips, as `nod train --texture-hz` does);
+    /// `None`: no such row.
+    pub texture_hz: Option<f32>,
 }
 
 impl EvalConfig {
@@ -59,6 +63,7 @@ impl EvalConfig {
             seed,
             features: FeatureConfig::default(),
             neck: NeckConfig::DEFAULT,
+            texture_hz: Some(crate::model::texture::DEFAULT_HZ),
         }
     }
 
@@ -293,6 +298,9 @@ pub fn evaluate(
         names.extend(["bp-paper", "linear"]);
         if prosody {
             names.push("linear-neck");
+            if cfg.texture_hz.is_some() {
+                names.push("linear-texture");
+            }
         }
         // The paper's HMM systems model its own audio features.
         if !prosody {
@@ -367,6 +375,10 @@ pub fn evaluate(
             .clone()
             .filter(|_| prosody)
             .map(|m| m.with_neck(Some(cfg.neck)));
+        let linear_texture = (linear_neck.as_ref().zip(cfg.texture_hz)).map(|(m, hz)| {
+            let fitted = crate::model::texture::fit(m, train_clips, hz);
+            m.clone().with_texture(fitted.map(|f| f.texture))
+        });
         let hmm_fold = with_hmm.then(|| hmm_rows::train_fold(train_clips, cfg.seed, progress));
         for clip in test_clips {
             let reference = Reference::new(
@@ -393,6 +405,9 @@ pub fn evaluate(
                         n if n == main => bp_pred.clone(),
                         "linear-neck" if needs_training => {
                             linear_neck.as_ref()?.predict_smoothed(&clip.features)
+                        }
+                        "linear-texture" => {
+                            linear_texture.as_ref()?.predict_smoothed(&clip.features)
                         }
                         n if n == smooth && given_neck => bp.predict_smoothed(&clip.features),
                         n if n == smooth => crate::model::file::moving_average(

@@ -8,6 +8,7 @@
 
 use super::mlp::{Mlp, Shape};
 use super::neck::{Neck, NeckConfig};
+use super::texture::TextureConfig;
 use super::train::{Mode, Normalisation, TrainConfig, Trained};
 use crate::corpus::Angles;
 use crate::features::{FEATURE_DIM, FeatureConfig, FrontEnd};
@@ -279,6 +280,15 @@ impl Model {
     /// drives the neck's gate, so a model on the paper's features cannot have one).
     pub fn with_neck(mut self, neck: Option<NeckConfig>) -> Self {
         self.neck = neck.filter(|_| self.features.front_end.has_bank());
+        self
+    }
+
+    /// The model with `texture` in its neck's pauses ([`super::texture`]); a model without a
+    /// neck stays as it is.
+    pub fn with_texture(mut self, texture: Option<TextureConfig>) -> Self {
+        if let Some(neck) = self.neck.as_mut() {
+            neck.texture = texture;
+        }
         self
     }
 
@@ -591,6 +601,25 @@ mod tests {
         let mut wild = default.clone();
         wild["neck"]["natural_hz"] = 500.0.into();
         assert!(refused(&resigned(wild)).contains("neck.natural_hz = 500 is outside 0.1..=10 Hz"));
+        // A pause texture is kept and checked too; files without one (from before it) load.
+        let texture = TextureConfig {
+            hz: 1.0,
+            deg: [2.0, 1.5, 1.0],
+        };
+        let textured = m.clone().with_texture(Some(texture));
+        textured.save(&path).expect("save");
+        assert_eq!(Model::load(&path).expect("loads").neck, textured.neck);
+        let on_disk: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).expect("read")).expect("json");
+        let mut wild = on_disk.clone();
+        wild["neck"]["texture"]["hz"] = 50.0.into();
+        assert!(refused(&resigned(wild)).contains("neck.texture.hz = 50 is outside 0.05..=5 Hz"));
+        let mut wild = on_disk.clone();
+        wild["neck"]["texture"]["deg"][1] = (-1.0).into();
+        assert!(refused(&resigned(wild)).contains("neck.texture.deg has -1, outside 0..=30"));
+        let mut edited = on_disk;
+        edited["neck"]["texture"]["deg"][0] = 3.0.into();
+        assert!(refused(&edited.to_string()).contains("does not match its checksum"));
         let paper_with_neck = signed(|v| {
             v["neck"] = serde_json::json!({"natural_hz": 3.0, "pause_gain": 0.2});
         });

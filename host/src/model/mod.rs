@@ -9,6 +9,7 @@ pub mod neck;
 pub mod predictor;
 pub mod ridge;
 pub mod scg;
+pub mod texture;
 pub mod train;
 
 pub use bundled::{Bundled, load_or};

@@ -10,12 +10,16 @@
 //!    `pause_gain + (1 − pause_gain) · s`, where `s` is the prosody bank's 200 ms average of
 //!    speech activity (feature [`GATE_FEATURE`]): full motion while talking, `pause_gain` of it
 //!    in pauses, with the bank's own 200 ms ease in between;
-//! 2. **spring-damper**: a critically damped second-order low-pass with natural frequency
+//! 2. **pause texture** (if the model has one, [`super::texture`]): slow random motion added
+//!    to the goal in proportion to `1 − s`, so the head keeps living in pauses as real heads
+//!    do, without the readout's output there, which follows nothing;
+//! 3. **spring-damper**: a critically damped second-order low-pass with natural frequency
 //!    `natural_hz` (semi-implicit Euler at 100 Hz, exact enough below 5 Hz): it passes nods
 //!    and turns, removes the jitter, and never overshoots a step.
 //!
 //! Settings and what they were chosen on: README "The default model".
 
+use super::texture::{Texture, TextureConfig};
 use crate::corpus::Angles;
 use crate::features::FEATURE_DIM;
 use crate::features::prosody::{BLEND_STATICS, N_SIGNALS, TIME_CONSTANTS_FRAMES};
@@ -26,6 +30,19 @@ use crate::features::prosody::{BLEND_STATICS, N_SIGNALS, TIME_CONSTANTS_FRAMES};
 pub const GATE_FEATURE: usize = 3 * N_SIGNALS + 2;
 const _: () = assert!(
     TIME_CONSTANTS_FRAMES[3] == 20.0 && GATE_FEATURE < FEATURE_DIM && GATE_FEATURE >= BLEND_STATICS
+);
+
+/// Feature index of the prosody bank's speech activity averaged over 8 frames (80 ms): the
+/// texture's fade, quicker than the gate's so that it fills pauses and stays out of speech.
+pub const TEXTURE_GATE_FEATURE: usize = 2 * N_SIGNALS + 2;
+/// Feature index of the speech activity averaged over 100 frames (1 s): the texture lives in
+/// the gaps of talk and dies out over a long silence, where a head comes to rest.
+pub const TEXTURE_TALK_FEATURE: usize = 5 * N_SIGNALS + 2;
+const _: () = assert!(
+    TIME_CONSTANTS_FRAMES[2] == 8.0
+        && TIME_CONSTANTS_FRAMES[5] == 100.0
+        && TEXTURE_GATE_FEATURE >= BLEND_STATICS
+        && TEXTURE_TALK_FEATURE < FEATURE_DIM
 );
 
 /// Seconds per frame.
@@ -43,6 +60,10 @@ pub struct NeckConfig {
     pub natural_hz: f32,
     /// Share of the motion kept in pauses (0 = still, 1 = no gate).
     pub pause_gain: f32,
+    /// The motion texture faded in as speech stops; absent in files made before it, whose
+    /// checksums therefore still hold.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub texture: Option<TextureConfig>,
 }
 
 impl NeckConfig {
@@ -51,6 +72,7 @@ impl NeckConfig {
     pub const DEFAULT: Self = Self {
         natural_hz: 3.0,
         pause_gain: 0.2,
+        texture: None,
     };
 
     /// Why the settings cannot be used, if they cannot.
@@ -69,7 +91,7 @@ impl NeckConfig {
                 self.pause_gain
             ));
         }
-        Ok(())
+        self.texture.as_ref().map_or(Ok(()), TextureConfig::check)
     }
 }
 
@@ -80,6 +102,9 @@ pub struct Neck {
     rest: Angles,
     position: Option<Angles>,
     velocity: Angles,
+    /// Boxed: the generator's block buffer would make every neck (and the live engine that
+    /// holds one) a few hundred bytes larger; allocated once, when the neck is made.
+    texture: Option<Box<Texture>>,
 }
 
 impl Neck {
@@ -93,6 +118,7 @@ impl Neck {
             rest,
             position: None,
             velocity: [0.0; 3],
+            texture: config.texture.map(|t| Box::new(Texture::new(t))),
         }
     }
 
@@ -100,8 +126,12 @@ impl Neck {
     pub fn step(&mut self, target: Angles, features: &[f32; FEATURE_DIM]) -> Angles {
         let speech = features[GATE_FEATURE].clamp(0.0, 1.0);
         let gain = self.config.pause_gain + (1.0 - self.config.pause_gain) * speech;
-        let goal: Angles =
-            std::array::from_fn(|k| self.rest[k] + gain * (target[k] - self.rest[k]));
+        let texture = self.texture.as_mut().map_or([0.0; 3], |t| t.step());
+        let quiet = (1.0 - features[TEXTURE_GATE_FEATURE].clamp(0.0, 1.0))
+            * features[TEXTURE_TALK_FEATURE].clamp(0.0, 1.0);
+        let goal: Angles = std::array::from_fn(|k| {
+            self.rest[k] + gain * (target[k] - self.rest[k]) + quiet * texture[k]
+        });
         let Some(p) = self.position.as_mut() else {
             self.position = Some(goal);
             return goal;
@@ -138,14 +168,63 @@ mod tests {
     fn speaking(on: bool) -> [f32; FEATURE_DIM] {
         let mut f = [0.0; FEATURE_DIM];
         f[GATE_FEATURE] = if on { 1.0 } else { 0.0 };
+        f[TEXTURE_GATE_FEATURE] = f[GATE_FEATURE];
+        // Talk within the last second: pauses are gaps in talk, where the texture lives.
+        f[TEXTURE_TALK_FEATURE] = 1.0;
         f
+    }
+
+    #[test]
+    fn the_texture_moves_the_head_in_pauses_only() {
+        let texture = TextureConfig {
+            hz: 0.5,
+            deg: [2.0, 1.0, 0.5],
+        };
+        let with = NeckConfig {
+            texture: Some(texture),
+            ..NeckConfig::DEFAULT
+        };
+        let run = |cfg: NeckConfig, on: bool| -> Vec<Angles> {
+            let mut neck = Neck::new(cfg, [1.0, 2.0, 3.0]);
+            (0..60_000)
+                .map(|_| neck.step([4.0, 5.0, 6.0], &speaking(on)))
+                .collect()
+        };
+        // While talking the texture is faded out entirely: the same motion as without it.
+        assert_eq!(run(with, true), run(NeckConfig::DEFAULT, true));
+        // In a pause the head wanders around the gate's pose by about the texture's deviation
+        // (the 3 Hz neck passes a 0.5 Hz texture nearly whole).
+        let quiet = run(with, false);
+        let still = run(NeckConfig::DEFAULT, false)[59_999];
+        for k in 0..3 {
+            let x: Vec<f64> = quiet.iter().map(|a| f64::from(a[k])).collect();
+            let m = x.iter().sum::<f64>() / x.len() as f64;
+            let sd = (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64).sqrt();
+            let want = f64::from(texture.deg[k]);
+            assert!((sd - want).abs() < 0.2 * want, "axis {k}: sd {sd}");
+            assert!(
+                (m - f64::from(still[k])).abs() < 0.3 * want,
+                "axis {k}: mean {m}"
+            );
+        }
+        // After a second and more of silence the texture has died out with the talk.
+        let mut silence = speaking(false);
+        silence[TEXTURE_TALK_FEATURE] = 0.0;
+        let mut neck = Neck::new(with, [1.0, 2.0, 3.0]);
+        let path: Vec<Angles> = (0..1000)
+            .map(|_| neck.step([4.0, 5.0, 6.0], &silence))
+            .collect();
+        assert!(
+            path.windows(2).all(|w| w[0] == w[1]),
+            "still in a long silence"
+        );
     }
 
     #[test]
     fn a_step_is_followed_without_overshoot_and_settles() {
         let cfg = NeckConfig {
             natural_hz: 1.5,
-            pause_gain: 0.2,
+            ..NeckConfig::DEFAULT
         };
         let mut neck = Neck::new(cfg, [0.0; 3]);
         neck.step([0.0; 3], &speaking(true));
@@ -173,7 +252,7 @@ mod tests {
     fn pauses_keep_only_the_pause_gain_of_the_motion() {
         let cfg = NeckConfig {
             natural_hz: 5.0,
-            pause_gain: 0.2,
+            ..NeckConfig::DEFAULT
         };
         let rest = [1.0, 2.0, 3.0];
         let target = [11.0, 2.0, -7.0];
@@ -206,6 +285,7 @@ mod tests {
             let c = NeckConfig {
                 natural_hz,
                 pause_gain,
+                texture: None,
             };
             assert!(c.check().is_err(), "{c:?}");
         }

@@ -1,0 +1,328 @@
+//! The pause texture: what the head does while the voice rests.
+//!
+//! Real heads keep moving when their speaker pauses (in the corpus, their angular speed in
+//! non-speech frames is 0.88 of their speed while talking, mean over clips), but a readout of
+//! the voice has little to follow once it is quiet, so the neck's goal stands nearly still
+//! there. The texture is slow random motion faded in as speech activity falls: per axis, white
+//! noise through a critically damped second-order low-pass at [`TextureConfig::hz`], scaled to
+//! [`TextureConfig::deg`] standard deviation, weighed by `(1 − s₈₀) · s₁₀₀₀` (speech activity
+//! averaged over 80 ms and 1 s): it fills the gaps of talk and dies out over a long silence,
+//! where the head comes to rest. It is a motion texture, not a readout: it follows nothing in
+//! the voice, which is why it only fills the pauses.
+//!
+//! Its amplitude is learned when the model is trained ([`fit`]): the one at which the model's
+//! stillness ratio on its training clips equals the real motion's there. The noise has a fixed
+//! seed, so the same audio gives the same motion in files, live and tests.
+
+use super::Model;
+use super::neck::{Neck, NeckConfig};
+use crate::corpus::{Angles, Clip};
+use crate::eval::metrics::{speech_frames, stillness_ratio};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::{Rng, SeedableRng};
+
+/// Seconds per frame.
+const DT_S: f32 = 0.01;
+/// The noise's seed: one fixed texture, so a clip's motion is reproducible.
+const SEED: u64 = 0x6e6f_642d_7465_7874;
+/// Lowest and highest corner frequency a model file may ask for, Hz.
+pub const HZ_RANGE: std::ops::RangeInclusive<f32> = 0.05..=5.0;
+/// Largest standard deviation a model file may ask for, degrees.
+pub const MAX_DEG: f32 = 30.0;
+/// The default corner frequency, Hz (README "The default model").
+pub const DEFAULT_HZ: f32 = 1.0;
+/// Largest amplitude [`fit`] tries, in units of the training motion's standard deviation.
+const MAX_SHARE: f32 = 2.0;
+
+/// The texture's settings, stored in the model file's neck.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TextureConfig {
+    /// Corner frequency of the low-pass, Hz.
+    pub hz: f32,
+    /// Standard deviation per axis (pitch, yaw, roll), degrees.
+    pub deg: [f32; 3],
+}
+
+impl TextureConfig {
+    /// Why the settings cannot be used, if they cannot.
+    pub fn check(&self) -> Result<(), String> {
+        if !HZ_RANGE.contains(&self.hz) {
+            return Err(format!(
+                "neck.texture.hz = {} is outside {}..={} Hz",
+                self.hz,
+                HZ_RANGE.start(),
+                HZ_RANGE.end()
+            ));
+        }
+        if let Some(d) = self.deg.iter().find(|d| !(0.0..=MAX_DEG).contains(*d)) {
+            return Err(format!(
+                "neck.texture.deg has {d}, outside 0..={MAX_DEG} degrees"
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The texture's state: one frame at a time, no allocation.
+#[derive(Debug, Clone)]
+pub struct Texture {
+    config: TextureConfig,
+    rng: ChaCha8Rng,
+    position: [f32; 3],
+    velocity: [f32; 3],
+    /// Makes the low-pass's output unit variance: for H(s) = ω²/(s + ω)² driven by white noise
+    /// of variance 1 per step, the output variance is ω·dt/4.
+    unit: f32,
+}
+
+impl Texture {
+    /// The texture from its first frame (at rest: it grows in over about 1/hz seconds).
+    pub fn new(config: TextureConfig) -> Self {
+        let w = std::f32::consts::TAU * config.hz;
+        Self {
+            config,
+            rng: ChaCha8Rng::seed_from_u64(SEED),
+            position: [0.0; 3],
+            velocity: [0.0; 3],
+            unit: (4.0 / (w * DT_S)).sqrt(),
+        }
+    }
+
+    /// The next frame's offset, degrees.
+    pub fn step(&mut self) -> Angles {
+        let w = std::f32::consts::TAU * self.config.hz;
+        for k in 0..3 {
+            // Uniform noise of unit variance; the low-pass makes it Gaussian enough.
+            let u = (self.rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32;
+            let noise = (u - 0.5) * 12f32.sqrt();
+            let accel = w * w * (noise - self.position[k]) - 2.0 * w * self.velocity[k];
+            self.velocity[k] += accel * DT_S;
+            self.position[k] += self.velocity[k] * DT_S;
+        }
+        std::array::from_fn(|k| self.position[k] * self.unit * self.config.deg[k])
+    }
+}
+
+/// A texture [`fit`] to training clips, and how far it got.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fitted {
+    /// The texture.
+    pub texture: TextureConfig,
+    /// The model's mean stillness ratio on the clips with it.
+    pub ratio: f64,
+    /// The real motion's there.
+    pub real_ratio: f64,
+}
+
+/// The texture at which `model`'s neck moves in its training clips' pauses, relative to its
+/// speech, as much as the real heads do there (mean stillness ratio over `clips`), at most
+/// [`MAX_SHARE`] times the training motion's standard deviation; `None` when the model has no
+/// neck, or already moves as much without one.
+pub fn fit(model: &Model, clips: &[&Clip], hz: f32) -> Option<Fitted> {
+    let neck = model.neck?;
+    let speech: Vec<Vec<bool>> = clips.iter().map(|c| speech_frames(&c.log_energy)).collect();
+    let real_ratio = mean_ratio(clips.iter().map(|c| c.angles.as_slice()), &speech)?;
+    let raw: Vec<Vec<Angles>> = clips.iter().map(|c| model.predict(&c.features)).collect();
+    let std = &model.normalisation.output_std;
+    let at = |share: f32| -> Option<Fitted> {
+        let texture = TextureConfig {
+            hz,
+            deg: std::array::from_fn(|k| (share * std[k]).min(MAX_DEG)),
+        };
+        let cfg = NeckConfig {
+            texture: (share > 0.0).then_some(texture),
+            ..neck
+        };
+        let moved: Vec<Vec<Angles>> = (clips.iter().zip(&raw))
+            .map(|(c, r)| Neck::apply(cfg, model.rest(), r, &c.features))
+            .collect();
+        let ratio = mean_ratio(moved.iter().map(Vec::as_slice), &speech)?;
+        Some(Fitted {
+            texture,
+            ratio,
+            real_ratio,
+        })
+    };
+    if at(0.0).is_none_or(|f| f.ratio >= real_ratio) {
+        return None;
+    }
+    let (mut lo, mut hi) = (0.0f32, MAX_SHARE);
+    let most = at(hi)?;
+    if most.ratio <= real_ratio {
+        return Some(most);
+    }
+    for _ in 0..20 {
+        let mid = 0.5 * (lo + hi);
+        if at(mid).is_some_and(|f| f.ratio < real_ratio) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    at(0.5 * (lo + hi))
+}
+
+fn mean_ratio<'a>(tracks: impl Iterator<Item = &'a [Angles]>, speech: &[Vec<bool>]) -> Option<f64> {
+    let ratios: Vec<f64> = tracks
+        .zip(speech)
+        .filter_map(|(x, s)| stillness_ratio(x, s))
+        .collect();
+    (!ratios.is_empty()).then(|| ratios.iter().sum::<f64>() / ratios.len() as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::corpus::Split;
+    use crate::features::{FEATURE_DIM, FeatureConfig};
+    use crate::model::neck::{GATE_FEATURE, TEXTURE_GATE_FEATURE, TEXTURE_TALK_FEATURE};
+    use crate::model::ridge;
+
+    /// 30 s of 2 s talk and 1 s pause; the features noise but for the speech averages, the
+    /// head moving by `head(t, talking)`.
+    fn clip(seed: u64, head: impl Fn(f32, bool) -> Angles) -> Clip {
+        let n = 3000;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let talking = |i: usize| i % 300 < 200;
+        let features: Vec<[f32; FEATURE_DIM]> = (0..n)
+            .map(|i| {
+                let mut f: [f32; FEATURE_DIM] =
+                    std::array::from_fn(|_| (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32);
+                let s = f32::from(u8::from(talking(i)));
+                (f[GATE_FEATURE], f[TEXTURE_GATE_FEATURE]) = (s, s);
+                f[TEXTURE_TALK_FEATURE] = 1.0;
+                f
+            })
+            .collect();
+        Clip {
+            name: format!("c{seed}"),
+            speaker: format!("s{seed}"),
+            split: Split::Train,
+            audio: vec![],
+            angles: (0..n).map(|i| head(i as f32 * DT_S, talking(i))).collect(),
+            voiced: (0..n).map(talking).collect(),
+            log_energy: (0..n)
+                .map(|i| if talking(i) { 0.0 } else { -20.0 })
+                .collect(),
+            valid: vec![true; n],
+            features,
+            removed_mean: [0.0; 3],
+        }
+    }
+
+    fn model(clips: &[&Clip]) -> Model {
+        let t = ridge::fit(clips, 1.0).expect("fit");
+        let cfg = crate::model::train::TrainConfig {
+            mode: crate::model::train::Mode::Ridge,
+            ..Default::default()
+        };
+        Model::from_trained(t, &FeatureConfig::prosody(), "toy", "test", cfg)
+            .with_neck(Some(NeckConfig::DEFAULT))
+    }
+
+    fn ratio(m: &Model, clips: &[&Clip]) -> f64 {
+        let speech: Vec<Vec<bool>> = clips.iter().map(|c| speech_frames(&c.log_energy)).collect();
+        let moved: Vec<Vec<Angles>> = clips
+            .iter()
+            .map(|c| m.predict_smoothed(&c.features))
+            .collect();
+        mean_ratio(moved.iter().map(Vec::as_slice), &speech).expect("ratio")
+    }
+
+    #[test]
+    fn the_fitted_texture_moves_the_pauses_as_the_real_heads_do() {
+        // Heads that sway at 0.7 Hz whether or not their speaker talks.
+        let sway = |t: f32, _| -> Angles {
+            let a = (std::f32::consts::TAU * 0.7 * t).sin();
+            [3.0 * a, 2.0 * a, a]
+        };
+        let clips = [clip(1, sway), clip(2, sway)];
+        let refs: Vec<&Clip> = clips.iter().collect();
+        let m = model(&refs);
+        let speech: Vec<Vec<bool>> = refs.iter().map(|c| speech_frames(&c.log_energy)).collect();
+        let real = mean_ratio(refs.iter().map(|c| c.angles.as_slice()), &speech).expect("real");
+        assert!(real > 0.8, "{real}");
+        assert!(ratio(&m, &refs) < 0.5 * real, "the gate stills the pauses");
+        let f = fit(&m, &refs, 1.0).expect("a texture");
+        let t = f.texture;
+        assert!(
+            t.deg.iter().all(|&d| d > 0.0) && t.deg[0] > t.deg[2],
+            "{t:?}"
+        );
+        let textured = m.clone().with_texture(Some(t));
+        let got = ratio(&textured, &refs);
+        assert!((got - real).abs() < 0.02 * real, "{got} vs {real}");
+        assert!(
+            (f.ratio - got).abs() < 1e-9 && f.real_ratio == real,
+            "{f:?}"
+        );
+        // Heads that hold still in pauses need none.
+        let still = |t: f32, talking: bool| if talking { sway(t, true) } else { [0.0; 3] };
+        let clips = [clip(3, still), clip(4, still)];
+        let refs: Vec<&Clip> = clips.iter().collect();
+        assert_eq!(fit(&model(&refs), &refs, 1.0), None);
+        // Nor does a model without a neck.
+        assert_eq!(fit(&m.with_neck(None), &refs, 1.0), None);
+    }
+
+    fn run(config: TextureConfig, n: usize) -> Vec<Angles> {
+        let mut t = Texture::new(config);
+        (0..n).map(|_| t.step()).collect()
+    }
+
+    #[test]
+    fn its_deviation_and_spectrum_are_the_ones_asked_for() {
+        let deg = [1.0, 2.0, 0.5];
+        for hz in [0.25, 0.5, 1.0] {
+            let path = run(TextureConfig { hz, deg }, 200_000);
+            for k in 0..3 {
+                let x: Vec<f64> = path.iter().map(|a| f64::from(a[k])).collect();
+                let m = x.iter().sum::<f64>() / x.len() as f64;
+                let sd = (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64).sqrt();
+                let want = f64::from(deg[k]);
+                assert!((sd - want).abs() < 0.15 * want, "{hz} Hz axis {k}: sd {sd}");
+                // A critically damped low-pass: its mean speed over its deviation grows in
+                // proportion to the corner frequency.
+                let speed = x.windows(2).map(|w| (w[1] - w[0]).abs()).sum::<f64>()
+                    / (x.len() - 1) as f64
+                    / f64::from(DT_S);
+                let per_hz = speed / sd / f64::from(hz);
+                assert!((3.0..7.0).contains(&per_hz), "{hz} Hz axis {k}: {per_hz}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_same_settings_give_the_same_motion() {
+        let c = TextureConfig {
+            hz: 0.5,
+            deg: [1.0; 3],
+        };
+        assert_eq!(run(c, 500), run(c, 500));
+    }
+
+    #[test]
+    fn settings_outside_their_range_are_refused() {
+        let ok = TextureConfig {
+            hz: DEFAULT_HZ,
+            deg: [1.0; 3],
+        };
+        assert!(ok.check().is_ok());
+        for bad in [
+            TextureConfig { hz: 0.0, ..ok },
+            TextureConfig { hz: f32::NAN, ..ok },
+            TextureConfig { hz: 9.0, ..ok },
+            TextureConfig {
+                deg: [1.0, -1.0, 1.0],
+                ..ok
+            },
+            TextureConfig {
+                deg: [1.0, f32::INFINITY, 1.0],
+                ..ok
+            },
+        ] {
+            assert!(bad.check().is_err(), "{bad:?}");
+        }
+    }
+}
