@@ -11,43 +11,21 @@
 //! has at most 100 ms of lookahead. The speakers (sorted by name) are split in halves as
 //! `model_search` does: read the odd half's figures as the report, the even half's as tuning.
 
-use nod::corpus::{self, Clip, LoadOptions};
-use nod::eval::metrics::{Reference, Scores, average, score, standard_error};
+use nod::corpus::Clip;
+use nod::eval::metrics::{Reference, score};
 use nod::features::FeatureConfig;
 use nod::model::Model;
 use nod::model::neck::{Neck, NeckConfig};
 use nod::model::ridge::fit;
 use nod::model::train::TrainConfig;
+use search::line;
+
+mod search;
 
 /// Shares of the prosody readout in the blend.
 const W: [f32; 7] = [1.0, 0.8, 0.6, 0.4, 0.3, 0.2, 0.0];
 /// Pause gains of the neck.
 const PAUSE_GAINS: [f32; 2] = [0.2, 0.8];
-
-fn line(name: &str, s: &[Scores]) -> String {
-    let (m, e) = (average(s), standard_error(s));
-    let f = |v: Option<f64>| v.map_or("—".into(), |x| format!("{x:.3}"));
-    format!(
-        "{name:<26} sync {}±{}  r_pitch {}  beat {}  amp {}  H_speed {}  H_accel {}  still {}",
-        f(m.sync_gain),
-        f(e.sync_gain),
-        f(m.r[0]),
-        f(m.beat_gain),
-        f(m.amplitude_ratio),
-        f(m.hellinger_speed),
-        f(m.hellinger_accel),
-        f(m.stillness_ratio)
-    )
-}
-
-fn load(dir: &str, features: FeatureConfig) -> corpus::Corpus {
-    let mut opts = LoadOptions::default();
-    opts.features = features;
-    corpus::load(std::path::Path::new(dir), &opts).unwrap_or_else(|e| {
-        eprintln!("{e}");
-        std::process::exit(1);
-    })
-}
 
 fn readout(clips: &[&Clip], lambda: f64, features: &FeatureConfig) -> Model {
     let fitted = fit(clips, lambda).expect("ridge fit");
@@ -55,15 +33,12 @@ fn readout(clips: &[&Clip], lambda: f64, features: &FeatureConfig) -> Model {
 }
 
 fn main() {
-    let Some(dir) = std::env::args().nth(1) else {
-        eprintln!("usage: blend_search CORPUS_DIR");
-        std::process::exit(2);
-    };
     let (pf, mf) = (FeatureConfig::prosody(), FeatureConfig::low_latency());
-    let (pc, mc) = (load(&dir, pf.clone()), load(&dir, mf.clone()));
-    let mut speakers: Vec<&str> = pc.clips.iter().map(|c| c.speaker.as_str()).collect();
-    speakers.sort_unstable();
-    speakers.dedup();
+    let (pc, mc) = (
+        search::load("blend_search", pf.clone()),
+        search::load("blend_search", mf.clone()),
+    );
+    let speakers = search::speakers(&pc);
     let refs: Vec<Reference<'_>> = (pc.clips.iter())
         .map(|c| Reference::new(&c.angles, &c.valid, &c.log_energy, &c.audio, [1.0; 3]))
         .collect();

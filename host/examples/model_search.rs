@@ -13,12 +13,15 @@
 //! Hellinger speed and acceleration, amplitude ratio and stillness closest to the real
 //! motion's): a setting must follow the speech and move like a head.
 
-use nod::corpus::{self, Clip, LoadOptions};
-use nod::eval::metrics::{Reference, Scores, average, score, standard_error};
+use nod::corpus::Clip;
+use nod::eval::metrics::{Reference, Scores, average, score};
 use nod::features::FeatureConfig;
 use nod::model::Model;
 use nod::model::neck::NeckConfig;
 use nod::model::train::TrainConfig;
+use search::line;
+
+mod search;
 
 const LAMBDAS: [f64; 4] = [0.05, 1.0, 10.0, 100.0];
 const NECKS: [Option<(f32, f32)>; 8] = [
@@ -32,42 +35,10 @@ const NECKS: [Option<(f32, f32)>; 8] = [
     Some((1.5, 0.5)),
 ];
 
-fn line(name: &str, s: &[Scores]) -> String {
-    let (m, e) = (average(s), standard_error(s));
-    let f = |v: Option<f64>| v.map_or("—".into(), |x| format!("{x:.3}"));
-    format!(
-        "{name:<28} sync {}±{}  r_pitch {}±{}  beat {}±{}  amp {}  vel {}  H_speed {}  H_accel {}  still {}",
-        f(m.sync_gain),
-        f(e.sync_gain),
-        f(m.r[0]),
-        f(e.r[0]),
-        f(m.beat_gain),
-        f(e.beat_gain),
-        f(m.amplitude_ratio),
-        f(m.velocity_ratio),
-        f(m.hellinger_speed),
-        f(m.hellinger_accel),
-        f(m.stillness_ratio)
-    )
-}
-
 fn main() {
-    let Some(dir) = std::env::args().nth(1) else {
-        eprintln!("usage: model_search CORPUS_DIR");
-        std::process::exit(2);
-    };
-    let mut opts = LoadOptions::default();
-    opts.features = FeatureConfig::prosody();
-    let corpus = match corpus::load(std::path::Path::new(&dir), &opts) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("{e}");
-            std::process::exit(1);
-        }
-    };
-    let mut speakers: Vec<&str> = corpus.clips.iter().map(|c| c.speaker.as_str()).collect();
-    speakers.sort_unstable();
-    speakers.dedup();
+    let features = FeatureConfig::prosody();
+    let corpus = search::load("model_search", features.clone());
+    let speakers = search::speakers(&corpus);
     // scores[lambda][neck][half]
     let mut scores = vec![vec![[Vec::new(), Vec::new()]; NECKS.len()]; LAMBDAS.len()];
     // Onsets and the real motion's kinematics once per clip, not once per setting.
@@ -86,7 +57,7 @@ fn main() {
         let train: Vec<&Clip> = corpus.clips.iter().filter(|c| c.speaker != *who).collect();
         for (l, &lambda) in LAMBDAS.iter().enumerate() {
             let fitted = nod::model::ridge::fit(&train, lambda).expect("ridge fit");
-            let base = Model::from_trained(fitted, &opts.features, "", "", TrainConfig::default());
+            let base = Model::from_trained(fitted, &features, "", "", TrainConfig::default());
             for (k, neck) in NECKS.iter().enumerate() {
                 let m = base
                     .clone()

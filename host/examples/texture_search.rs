@@ -10,48 +10,24 @@
 //! name) are split in halves as `model_search` does: read the odd half's figures as the report,
 //! the even half's as tuning.
 
-use nod::corpus::{self, Clip, LoadOptions};
-use nod::eval::metrics::{Reference, Scores, average, score, standard_error};
+use nod::corpus::Clip;
+use nod::eval::metrics::{Reference, score};
 use nod::features::FeatureConfig;
 use nod::model::Model;
 use nod::model::neck::NeckConfig;
 use nod::model::texture;
 use nod::model::train::{Mode, TrainConfig, train};
+use search::line;
+
+mod search;
 
 /// Corner frequencies tried, Hz (0: no texture).
 const HZ: [f32; 5] = [0.0, 0.5, 1.0, 2.0, 3.0];
 
-fn line(name: &str, s: &[Scores]) -> String {
-    let (m, e) = (average(s), standard_error(s));
-    let f = |v: Option<f64>| v.map_or("—".into(), |x| format!("{x:.3}"));
-    format!(
-        "{name:<8} sync {}±{}  r_pitch {}  beat {}  amp {}  H_speed {}  H_accel {}  still {}",
-        f(m.sync_gain),
-        f(e.sync_gain),
-        f(m.r[0]),
-        f(m.beat_gain),
-        f(m.amplitude_ratio),
-        f(m.hellinger_speed),
-        f(m.hellinger_accel),
-        f(m.stillness_ratio)
-    )
-}
-
 fn main() {
-    let Some(dir) = std::env::args().nth(1) else {
-        eprintln!("usage: texture_search CORPUS_DIR");
-        std::process::exit(2);
-    };
     let features = FeatureConfig::blend();
-    let mut opts = LoadOptions::default();
-    opts.features = features.clone();
-    let corpus = corpus::load(std::path::Path::new(&dir), &opts).unwrap_or_else(|e| {
-        eprintln!("{e}");
-        std::process::exit(1);
-    });
-    let mut speakers: Vec<&str> = corpus.clips.iter().map(|c| c.speaker.as_str()).collect();
-    speakers.sort_unstable();
-    speakers.dedup();
+    let corpus = search::load("texture_search", features.clone());
+    let speakers = search::speakers(&corpus);
     let mut cfg = TrainConfig::default();
     cfg.mode = Mode::Ridge;
     cfg.front_end = features.front_end;

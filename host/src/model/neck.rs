@@ -11,8 +11,9 @@
 //!    speech activity (feature [`GATE_FEATURE`]): full motion while talking, `pause_gain` of it
 //!    in pauses, with the bank's own 200 ms ease in between;
 //! 2. **pause texture** (if the model has one, [`super::texture`]): slow random motion added
-//!    to the goal in proportion to `1 − s`, so the head keeps living in pauses as real heads
-//!    do, without the readout's output there, which follows nothing;
+//!    to the goal in proportion to `(1 − s₈₀) · s₁₀₀₀`, the speech activity averaged over 80 ms
+//!    ([`TEXTURE_GATE_FEATURE`]) and over 1 s ([`TEXTURE_TALK_FEATURE`]): the head keeps moving
+//!    in the gaps of talk as real heads do, and comes to rest in a long silence;
 //! 3. **spring-damper**: a critically damped second-order low-pass with natural frequency
 //!    `natural_hz` (semi-implicit Euler at 100 Hz, exact enough below 5 Hz): it passes nods
 //!    and turns, removes the jitter, and never overshoots a step.

@@ -32,7 +32,7 @@ pub const MAX_DEG: f32 = 30.0;
 /// The default corner frequency, Hz (README "The default model").
 pub const DEFAULT_HZ: f32 = 1.0;
 /// Largest amplitude [`fit`] tries, in units of the training motion's standard deviation.
-const MAX_SHARE: f32 = 2.0;
+pub const MAX_SHARE: f32 = 2.0;
 
 /// The texture's settings, stored in the model file's neck.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -1,0 +1,49 @@
+//! What the search examples share: the corpus from the command line, its speakers in the order
+//! that splits them into halves, and one line of scores.
+
+use nod::corpus::{self, Corpus, LoadOptions};
+use nod::eval::metrics::{Scores, average, standard_error};
+use nod::features::FeatureConfig;
+
+/// The corpus named by the first argument, loaded with `features`; exits with the usage or the
+/// error otherwise.
+pub fn load(example: &str, features: FeatureConfig) -> Corpus {
+    let Some(dir) = std::env::args().nth(1) else {
+        eprintln!("usage: {example} CORPUS_DIR");
+        std::process::exit(2);
+    };
+    let mut opts = LoadOptions::default();
+    opts.features = features;
+    corpus::load(std::path::Path::new(&dir), &opts).unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(1);
+    })
+}
+
+/// The corpus's speakers sorted by name: fold `i` tunes when `i` is even and reports when odd.
+pub fn speakers(corpus: &Corpus) -> Vec<&str> {
+    let mut speakers: Vec<&str> = corpus.clips.iter().map(|c| c.speaker.as_str()).collect();
+    speakers.sort_unstable();
+    speakers.dedup();
+    speakers
+}
+
+/// The goal measures of issue 14 over `s`, with standard errors where they decide.
+pub fn line(name: &str, s: &[Scores]) -> String {
+    let (m, e) = (average(s), standard_error(s));
+    let f = |v: Option<f64>| v.map_or("—".into(), |x| format!("{x:.3}"));
+    format!(
+        "{name:<28} sync {}±{}  r_pitch {}±{}  beat {}±{}  amp {}  vel {}  H_speed {}  H_accel {}  still {}",
+        f(m.sync_gain),
+        f(e.sync_gain),
+        f(m.r[0]),
+        f(e.r[0]),
+        f(m.beat_gain),
+        f(e.beat_gain),
+        f(m.amplitude_ratio),
+        f(m.velocity_ratio),
+        f(m.hellinger_speed),
+        f(m.hellinger_accel),
+        f(m.stillness_ratio)
+    )
+}
