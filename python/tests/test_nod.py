@@ -8,6 +8,7 @@ import io
 import math
 import os
 import pathlib
+import signal
 import subprocess
 import threading
 import _thread
@@ -122,31 +123,19 @@ def test_a_simulated_head_speaks_jogs_and_returns_to_neutral():
 def test_an_interrupted_speech_leaves_the_head_eased_to_neutral():
     samples, rate = speech()
     with nod.Head(sim=True) as head:
-        # Ctrl-C 1.5 s into the 4 s sentence, as a user's would arrive. Once in about ten
-        # suite runs on a loaded CI machine that one interrupt was not seen and speak ran to
-        # the end (2026-12-22); as a user would, it presses once more at 3 s if speak is still
-        # running then (an interrupted speak has eased and returned within 0.5 s). The lock
-        # keeps a press from landing after speak has returned.
-        returned = threading.Event()
-        lock = threading.Lock()
-
-        def press():
-            for wait_s in (1.5, 1.5):
-                if returned.wait(wait_s):
-                    return
-                with lock:
-                    if not returned.is_set():
-                        _thread.interrupt_main()
-
-        presser = threading.Thread(target=press)
-        presser.start()
-        with pytest.raises(KeyboardInterrupt):
-            try:
+        # Ctrl-C 1.5 s into the sentence, as a user's would arrive. A process started in the
+        # background inherits SIGINT ignored, and Python then leaves it ignored, so that
+        # interrupt_main does nothing (seen 2026-12-22: speak ran to the end under
+        # `setsid nohup make test &`); an interactive Python handles it, as here.
+        previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+        timer = threading.Timer(1.5, _thread.interrupt_main)
+        try:
+            timer.start()
+            with pytest.raises(KeyboardInterrupt):
                 head.speak(samples, rate, audio=False)
-            finally:
-                with lock:
-                    returned.set()
-        presser.join()
+        finally:
+            timer.cancel()
+            signal.signal(signal.SIGINT, previous)
         # Eased to neutral: within the gravity sag a held pitch shows (sim/README.md).
         assert all(abs(a) < 2.0 for a in head.present()), head.present()
 
