@@ -1,0 +1,88 @@
+//! A lead for issue 14's pitch r, re-measurable with one command:
+//!
+//! ```sh
+//! cargo run --release --example advance_search -- ../shared/corpus
+//! ```
+//!
+//! Per leave-one-speaker-out fold, the default file recipe (`nod train --features blend
+//! --linear`, default neck) with its trajectory (every axis, or the pitch alone) advanced by a
+//! number of frames: the output for time t is the one the model gives at t + advance (the last
+//! frame held at the end). A file's
+//! whole audio is known before the head moves, so an advance costs a file nothing; live audio
+//! cannot have one. The speakers (sorted by name) are split in halves as `model_search` does:
+//! read the odd half's figures as the report, the even half's as tuning.
+
+use nod::corpus::{Angles, Clip};
+use nod::eval::metrics::{Reference, score};
+use nod::features::FeatureConfig;
+use nod::model::Model;
+use nod::model::neck::NeckConfig;
+use nod::model::train::{Mode, TrainConfig, train};
+use search::line;
+
+mod search;
+
+/// Advances tried, frames of 10 ms.
+const ADVANCES: [usize; 7] = [0, 10, 20, 30, 40, 50, 60];
+
+/// `x` with the axes in `axes` advanced by `by` frames.
+fn advanced(x: &[Angles], by: usize, axes: &[usize]) -> Vec<Angles> {
+    let last = x.len().saturating_sub(1);
+    (0..x.len())
+        .map(|t| {
+            let mut a = x[t];
+            for &k in axes {
+                a[k] = x[(t + by).min(last)][k];
+            }
+            a
+        })
+        .collect()
+}
+
+/// What is advanced: every axis, or the pitch alone.
+const AXES: [(&str, &[usize]); 2] = [("all", &[0, 1, 2]), ("pitch", &[0])];
+
+fn main() {
+    let features = FeatureConfig::blend();
+    let corpus = search::load("advance_search", features.clone());
+    let speakers = search::speakers(&corpus);
+    let mut cfg = TrainConfig::default();
+    cfg.mode = Mode::Ridge;
+    cfg.front_end = features.front_end;
+    // scores[axes][advance][half]
+    let mut scores = vec![vec![[Vec::new(), Vec::new()]; ADVANCES.len()]; AXES.len()];
+    for (i, who) in speakers.iter().enumerate() {
+        let train_clips: Vec<&Clip> = corpus.clips.iter().filter(|c| c.speaker != *who).collect();
+        let trained = train(&train_clips, &cfg, &mut |_| {}).expect("ridge fit");
+        let model = Model::from_trained(trained, &features, "", "", cfg)
+            .with_neck(Some(NeckConfig::DEFAULT));
+        for clip in corpus.clips.iter().filter(|c| c.speaker == *who) {
+            let r = Reference::new(
+                &clip.angles,
+                &clip.valid,
+                &clip.log_energy,
+                &clip.audio,
+                [1.0; 3],
+            );
+            let out = model.predict_smoothed(&clip.features);
+            for (x, (_, axes)) in AXES.iter().enumerate() {
+                for (a, &by) in ADVANCES.iter().enumerate() {
+                    scores[x][a][i % 2].push(score(&advanced(&out, by, axes), &r, 1));
+                }
+            }
+        }
+    }
+    for half in [1, 0] {
+        println!(
+            "\n{} half (speakers {}):",
+            ["tuning", "report"][half],
+            ["0, 2, 4, …", "1, 3, 5, …"][half]
+        );
+        for (x, (name, _)) in AXES.iter().enumerate() {
+            for (a, by) in ADVANCES.iter().enumerate() {
+                let label = format!("{name} advanced {} ms", by * 10);
+                println!("{}", line(&label, &scores[x][a][half]));
+            }
+        }
+    }
+}
