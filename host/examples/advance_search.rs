@@ -13,11 +13,8 @@
 //! read the odd half's figures as the report, the even half's as tuning.
 
 use nod::corpus::{Angles, Clip};
-use nod::eval::metrics::{Reference, score};
+use nod::eval::metrics::score;
 use nod::features::FeatureConfig;
-use nod::model::Model;
-use nod::model::neck::NeckConfig;
-use nod::model::train::{Mode, TrainConfig, train};
 use search::line;
 
 mod search;
@@ -46,24 +43,13 @@ fn main() {
     let features = FeatureConfig::blend();
     let corpus = search::load("advance_search", features.clone());
     let speakers = search::speakers(&corpus);
-    let mut cfg = TrainConfig::default();
-    cfg.mode = Mode::Ridge;
-    cfg.front_end = features.front_end;
     // scores[axes][advance][half]
     let mut scores = vec![vec![[Vec::new(), Vec::new()]; ADVANCES.len()]; AXES.len()];
     for (i, who) in speakers.iter().enumerate() {
         let train_clips: Vec<&Clip> = corpus.clips.iter().filter(|c| c.speaker != *who).collect();
-        let trained = train(&train_clips, &cfg, &mut |_| {}).expect("ridge fit");
-        let model = Model::from_trained(trained, &features, "", "", cfg)
-            .with_neck(Some(NeckConfig::DEFAULT));
+        let model = search::default_recipe(&train_clips, &features);
         for clip in corpus.clips.iter().filter(|c| c.speaker == *who) {
-            let r = Reference::new(
-                &clip.angles,
-                &clip.valid,
-                &clip.log_energy,
-                &clip.audio,
-                [1.0; 3],
-            );
+            let r = search::reference(clip);
             let out = model.predict_smoothed(&clip.features);
             for (x, (_, axes)) in AXES.iter().enumerate() {
                 for (a, &by) in ADVANCES.iter().enumerate() {

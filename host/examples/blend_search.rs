@@ -39,9 +39,7 @@ fn main() {
         search::load("blend_search", mf.clone()),
     );
     let speakers = search::speakers(&pc);
-    let refs: Vec<Reference<'_>> = (pc.clips.iter())
-        .map(|c| Reference::new(&c.angles, &c.valid, &c.log_energy, &c.audio, [1.0; 3]))
-        .collect();
+    let refs: Vec<Reference<'_>> = (pc.clips.iter()).map(search::reference).collect();
     // scores[pause gain][w][half]
     let mut scores = vec![vec![[Vec::new(), Vec::new()]; W.len()]; PAUSE_GAINS.len()];
     for (i, who) in speakers.iter().enumerate() {

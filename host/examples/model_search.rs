@@ -42,11 +42,7 @@ fn main() {
     // scores[lambda][neck][half]
     let mut scores = vec![vec![[Vec::new(), Vec::new()]; NECKS.len()]; LAMBDAS.len()];
     // Onsets and the real motion's kinematics once per clip, not once per setting.
-    let references: Vec<Reference<'_>> = corpus
-        .clips
-        .iter()
-        .map(|c| Reference::new(&c.angles, &c.valid, &c.log_energy, &c.audio, [1.0; 3]))
-        .collect();
+    let references: Vec<Reference<'_>> = corpus.clips.iter().map(search::reference).collect();
     let real: Vec<Scores> = corpus
         .clips
         .iter()

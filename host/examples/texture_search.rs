@@ -11,12 +11,10 @@
 //! the even half's as tuning.
 
 use nod::corpus::Clip;
-use nod::eval::metrics::{Reference, score};
+use nod::eval::metrics::score;
 use nod::features::FeatureConfig;
 use nod::model::Model;
-use nod::model::neck::NeckConfig;
 use nod::model::texture;
-use nod::model::train::{Mode, TrainConfig, train};
 use search::line;
 
 mod search;
@@ -28,17 +26,12 @@ fn main() {
     let features = FeatureConfig::blend();
     let corpus = search::load("texture_search", features.clone());
     let speakers = search::speakers(&corpus);
-    let mut cfg = TrainConfig::default();
-    cfg.mode = Mode::Ridge;
-    cfg.front_end = features.front_end;
     // scores[hz][half], real[half]
     let mut scores = vec![[Vec::new(), Vec::new()]; HZ.len()];
     let mut real = [Vec::new(), Vec::new()];
     for (i, who) in speakers.iter().enumerate() {
         let train_clips: Vec<&Clip> = corpus.clips.iter().filter(|c| c.speaker != *who).collect();
-        let trained = train(&train_clips, &cfg, &mut |_| {}).expect("ridge fit");
-        let base = Model::from_trained(trained, &features, "", "", cfg)
-            .with_neck(Some(NeckConfig::DEFAULT));
+        let base = search::default_recipe(&train_clips, &features);
         let models: Vec<Model> = HZ
             .iter()
             .map(|&hz| {
@@ -57,13 +50,7 @@ fn main() {
             );
         }
         for clip in corpus.clips.iter().filter(|c| c.speaker == *who) {
-            let r = Reference::new(
-                &clip.angles,
-                &clip.valid,
-                &clip.log_energy,
-                &clip.audio,
-                [1.0; 3],
-            );
+            let r = search::reference(clip);
             for (h, m) in models.iter().enumerate() {
                 scores[h][i % 2].push(score(&m.predict_smoothed(&clip.features), &r, 1));
             }

@@ -1,9 +1,12 @@
 //! What the search examples share: the corpus from the command line, its speakers in the order
 //! that splits them into halves, and one line of scores.
 
-use nod::corpus::{self, Corpus, LoadOptions};
-use nod::eval::metrics::{Scores, average, standard_error};
+use nod::corpus::{self, Clip, Corpus, LoadOptions};
+use nod::eval::metrics::{Reference, Scores, average, standard_error};
 use nod::features::FeatureConfig;
+use nod::model::Model;
+use nod::model::neck::NeckConfig;
+use nod::model::train::{Mode, TrainConfig, train};
 
 /// The corpus named by the first argument, loaded with `features`; exits with the usage or the
 /// error otherwise.
@@ -26,6 +29,28 @@ pub fn speakers(corpus: &Corpus) -> Vec<&str> {
     speakers.sort_unstable();
     speakers.dedup();
     speakers
+}
+
+/// The default file recipe (`nod train --features blend --linear`: the blended ridge readout and
+/// the default neck) trained on `clips`, which were loaded with `features`.
+#[allow(dead_code)] // not every search trains the default recipe
+pub fn default_recipe(clips: &[&Clip], features: &FeatureConfig) -> Model {
+    let mut cfg = TrainConfig::default();
+    cfg.mode = Mode::Ridge;
+    cfg.front_end = features.front_end;
+    let trained = train(clips, &cfg, &mut |_| {}).expect("ridge fit");
+    Model::from_trained(trained, features, "", "", cfg).with_neck(Some(NeckConfig::DEFAULT))
+}
+
+/// The clip's reference for scoring, in degrees.
+pub fn reference(clip: &Clip) -> Reference<'_> {
+    Reference::new(
+        &clip.angles,
+        &clip.valid,
+        &clip.log_energy,
+        &clip.audio,
+        [1.0; 3],
+    )
 }
 
 /// The goal measures of issue 14 over `s`, with standard errors where they decide.
