@@ -489,27 +489,20 @@ fn leave_one_speaker_out_holds_out_every_clip_of_the_speaker() {
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&json).expect("json")).expect("parse");
     assert_eq!(v["clips"], 3);
-    let linear = v["methods"]
-        .as_array()
-        .expect("methods")
-        .iter()
-        .find(|m| m["name"] == "linear")
-        .expect("the linear readout is evaluated");
+    let method = |name: &str| -> serde_json::Value {
+        let methods = v["methods"].as_array().expect("methods");
+        let found = methods.iter().find(|m| m["name"] == name);
+        found
+            .unwrap_or_else(|| panic!("{name} is evaluated"))
+            .clone()
+    };
+    let linear = method("linear");
     assert!(linear["r_pitch"].as_f64().is_some(), "{linear}");
-    let neck = v["methods"]
-        .as_array()
-        .expect("methods")
-        .iter()
-        .find(|m| m["name"] == "linear-neck")
-        .expect("the default recipe, readout and neck, is evaluated");
-    assert!(neck["sync_gain_se"].as_f64().is_some(), "{neck}");
-    let textured = v["methods"]
-        .as_array()
-        .expect("methods")
-        .iter()
-        .find(|m| m["name"] == "linear-texture")
-        .expect("the readout and neck with a pause texture are evaluated");
-    assert!(textured["sync_gain_se"].as_f64().is_some(), "{textured}");
+    // The default recipe (readout and neck), and the same with a pause texture.
+    for name in ["linear-neck", "linear-texture"] {
+        let m = method(name);
+        assert!(m["sync_gain_se"].as_f64().is_some(), "{m}");
+    }
 }
 
 #[test]
