@@ -47,7 +47,16 @@ const _: () = assert!(
 );
 
 /// Seconds per frame.
-const DT_S: f32 = 0.01;
+pub(super) const DT_S: f32 = 0.01;
+
+/// One 100 Hz step of a critically damped second-order low-pass of angular frequency `w`
+/// (rad/s) towards `goal`, semi-implicit Euler: the neck's spring-damper, and the pause
+/// texture's noise filter.
+pub(super) fn critically_damped_step(position: &mut f32, velocity: &mut f32, goal: f32, w: f32) {
+    let accel = w * w * (goal - *position) - 2.0 * w * *velocity;
+    *velocity += accel * DT_S;
+    *position += *velocity * DT_S;
+}
 
 /// Lowest and highest natural frequency a model file may ask for, Hz (below 0.1 Hz the head
 /// would never arrive; above 10 Hz the Euler step is no longer a filter at 100 Hz).
@@ -139,9 +148,7 @@ impl Neck {
         };
         let w = std::f32::consts::TAU * self.config.natural_hz;
         for k in 0..3 {
-            let accel = w * w * (goal[k] - p[k]) - 2.0 * w * self.velocity[k];
-            self.velocity[k] += accel * DT_S;
-            p[k] += self.velocity[k] * DT_S;
+            critically_damped_step(&mut p[k], &mut self.velocity[k], goal[k], w);
         }
         *p
     }

@@ -15,21 +15,20 @@
 //! seed, so the same audio gives the same motion in files, live and tests.
 
 use super::Model;
-use super::neck::{Neck, NeckConfig};
+use super::neck::{DT_S, Neck, NeckConfig, critically_damped_step};
 use crate::corpus::{Angles, Clip};
 use crate::eval::metrics::{speech_frames, stillness_ratio};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 
-/// Seconds per frame.
-const DT_S: f32 = 0.01;
 /// The noise's seed: one fixed texture, so a clip's motion is reproducible.
 const SEED: u64 = 0x6e6f_642d_7465_7874;
 /// Lowest and highest corner frequency a model file may ask for, Hz.
 pub const HZ_RANGE: std::ops::RangeInclusive<f32> = 0.05..=5.0;
 /// Largest standard deviation a model file may ask for, degrees.
 pub const MAX_DEG: f32 = 30.0;
-/// The default corner frequency, Hz (README "The default model").
+/// The corner frequency `nod eval`'s `linear-texture` row uses, Hz, chosen by
+/// `examples/texture_search` (README "The pause texture").
 pub const DEFAULT_HZ: f32 = 1.0;
 /// Largest amplitude [`fit`] tries, in units of the training motion's standard deviation.
 pub const MAX_SHARE: f32 = 2.0;
@@ -68,6 +67,8 @@ impl TextureConfig {
 #[derive(Debug, Clone)]
 pub struct Texture {
     config: TextureConfig,
+    /// The low-pass's angular frequency, rad/s.
+    w: f32,
     rng: ChaCha8Rng,
     position: [f32; 3],
     velocity: [f32; 3],
@@ -82,6 +83,7 @@ impl Texture {
         let w = std::f32::consts::TAU * config.hz;
         Self {
             config,
+            w,
             rng: ChaCha8Rng::seed_from_u64(SEED),
             position: [0.0; 3],
             velocity: [0.0; 3],
@@ -91,14 +93,11 @@ impl Texture {
 
     /// The next frame's offset, degrees.
     pub fn step(&mut self) -> Angles {
-        let w = std::f32::consts::TAU * self.config.hz;
         for k in 0..3 {
             // Uniform noise of unit variance; the low-pass makes it Gaussian enough.
             let u = (self.rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32;
             let noise = (u - 0.5) * 12f32.sqrt();
-            let accel = w * w * (noise - self.position[k]) - 2.0 * w * self.velocity[k];
-            self.velocity[k] += accel * DT_S;
-            self.position[k] += self.velocity[k] * DT_S;
+            critically_damped_step(&mut self.position[k], &mut self.velocity[k], noise, self.w);
         }
         std::array::from_fn(|k| self.position[k] * self.unit * self.config.deg[k])
     }
