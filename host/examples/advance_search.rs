@@ -59,11 +59,7 @@ fn main() {
         }
     }
     for half in [1, 0] {
-        println!(
-            "\n{} half (speakers {}):",
-            ["tuning", "report"][half],
-            ["0, 2, 4, …", "1, 3, 5, …"][half]
-        );
+        search::half_heading(half);
         for (x, (name, _)) in AXES.iter().enumerate() {
             for (a, by) in ADVANCES.iter().enumerate() {
                 let label = format!("{name} advanced {} ms", by * 10);

@@ -80,11 +80,7 @@ fn main() {
         }
     }
     for half in [1, 0] {
-        println!(
-            "\n{} half (speakers {}):",
-            ["tuning", "report"][half],
-            ["0, 2, 4, …", "1, 3, 5, …"][half]
-        );
+        search::half_heading(half);
         for (g, gain) in PAUSE_GAINS.iter().enumerate() {
             for (k, w) in W.iter().enumerate() {
                 let name = format!("w {w} pause gain {gain}");

@@ -107,11 +107,8 @@ fn main() {
         settings[best_index].1,
     );
     for half in [0, 1] {
-        println!(
-            "\n{} half (speakers {}): leave-one-speaker-out folds",
-            ["tuning", "report"][half],
-            ["0, 2, 4, …", "1, 3, 5, …"][half]
-        );
+        search::half_heading(half);
+        println!("leave-one-speaker-out folds");
         for (l, lambda) in LAMBDAS.iter().enumerate() {
             for (k, neck) in NECKS.iter().enumerate() {
                 let name = match neck {

@@ -36,7 +36,7 @@ fn main() {
             .iter()
             .map(|&hz| {
                 let t = (hz > 0.0)
-                    .then(|| texture::fit(&base, &train_clips, hz))
+                    .then(|| texture::fit(&base, &train_clips, hz, 1.0))
                     .flatten()
                     .map(|f| f.texture);
                 base.clone().with_texture(t)
@@ -58,11 +58,7 @@ fn main() {
         }
     }
     for half in [1, 0] {
-        println!(
-            "\n{} half (speakers {}):",
-            ["tuning", "report"][half],
-            ["0, 2, 4, …", "1, 3, 5, …"][half]
-        );
+        search::half_heading(half);
         for (h, hz) in HZ.iter().enumerate() {
             println!("{}", line(&format!("{hz} Hz"), &scores[h][half]));
         }

@@ -117,6 +117,34 @@ pub enum LiveError {
     /// The model's feature configuration.
     #[error(transparent)]
     Features(#[from] crate::features::FeatureError),
+    /// The model reads the voice ahead of each frame: files only.
+    #[error(
+        "the model {what}, for files only: live audio takes a model trained without \
+         --pitch-advance-ms and --pitch-taps (the bundled live model)"
+    )]
+    FilesOnly {
+        /// What the model does, in words.
+        what: String,
+    },
+}
+
+/// Whether `model` can run on live audio: a model that plays its pitch ahead of the voice
+/// ([`crate::model::advance`]) or reads it through taps ([`crate::model::taps`]) cannot, and
+/// is refused rather than played without them.
+pub fn check_model(model: &Predictor) -> Result<(), LiveError> {
+    let Predictor::Network(m) = model else {
+        return Ok(());
+    };
+    let what = match (&m.pitch_taps, m.pitch_advance_ms) {
+        (Some(t), _) => format!(
+            "reads its pitch through taps at {:?} frames ({} ms ahead of the voice)",
+            t.frames,
+            t.lookahead_frames() * 10
+        ),
+        (None, ms) if ms > 0 => format!("plays its pitch {ms} ms ahead of the voice"),
+        (None, _) => return Ok(()),
+    };
+    Err(LiveError::FilesOnly { what })
 }
 
 /// What the live pipeline did, for the summary and the latency figures.
@@ -177,6 +205,7 @@ impl<'m> LiveTargets<'m> {
         keep_predictions: bool,
         hmm_lag_frames: usize,
     ) -> Result<Self, LiveError> {
+        check_model(model)?;
         let engine = Engine::new(model, hmm_lag_frames);
         let resampler = if source.rate == crate::audio::MODEL_RATE_HZ {
             None

@@ -383,6 +383,7 @@ impl Listener {
             Some(m) => m.inner.clone(),
             None => Bundled::Live.model().map(Predictor::Network).map_err(err)?,
         };
+        nod::live::check_model(&model).map_err(err)?;
         let (robot, servos) = {
             let mut h = head.borrow_mut(py);
             let robot = h.robot.clone();

@@ -99,6 +99,9 @@ def test_bad_input_raises_with_the_reason():
             head.speak(str(WAV), 16000)
         with pytest.raises(ValueError, match="8000..=192000"):
             nod.Listener(head, rate=100)
+        # The file model plays its pitch ahead of the voice: live audio refuses it, with why.
+        with pytest.raises(nod.NodError, match="ms ahead of the voice"):
+            nod.Listener(head, model=nod.Model.bundled("default"))
         # A refused listener leaves the head usable.
         assert len(head.present()) == 3
 

@@ -31,6 +31,15 @@ pub fn speakers(corpus: &Corpus) -> Vec<&str> {
     speakers
 }
 
+/// Prints the heading of a half of the speakers: 0 tunes (speakers 0, 2, 4, …), 1 reports.
+pub fn half_heading(half: usize) {
+    println!(
+        "\n{} half (speakers {}):",
+        ["tuning", "report"][half],
+        ["0, 2, 4, …", "1, 3, 5, …"][half]
+    );
+}
+
 /// The default file recipe (`nod train --features blend --linear`: the blended ridge readout and
 /// the default neck) trained on `clips`, which were loaded with `features`.
 #[allow(dead_code)] // not every search trains the default recipe

@@ -65,6 +65,8 @@ pub fn run(args: &Args) -> Result<()> {
     if !(8_000..=192_000).contains(&args.rate) {
         bail!("--rate must be 8000..=192000 Hz, not {}", args.rate);
     }
+    // Before the head or the microphone is opened: a model that cannot run live moves nothing.
+    nod::live::check_model(&model)?;
     let mut head = open_head(&robot, &dest, false)?;
     let source = if args.stdin {
         from_reader(std::io::stdin(), args.rate)

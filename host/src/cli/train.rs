@@ -14,8 +14,8 @@ use nod::hmm::system::observations;
 use nod::labels::Scheme;
 use nod::model::Model;
 use nod::model::neck::NeckConfig;
-use nod::model::texture;
-use nod::model::train::{Mode, TrainConfig, train};
+use nod::model::train::{Mode, TrainConfig, ridge_blocks, train};
+use nod::model::{taps, texture};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -108,6 +108,28 @@ pub struct Args {
     /// the gaps of talk as real heads do, at some cost in following the speech (README).
     #[arg(long, conflicts_with = "no_neck")]
     texture_hz: Option<f32>,
+    /// The stillness in pauses the texture is fitted to, as a share of the training heads'
+    /// (0.8, the bundled models': on a new voice a texture fitted to the whole real stillness
+    /// overshoots it).
+    #[arg(long, value_name = "SHARE", requires = "texture_hz", default_value_t = texture::DEFAULT_OF_REAL)]
+    texture_stillness: f64,
+    /// Play the model's pitch this many milliseconds ahead of the voice (whole 10 ms frames,
+    /// at most 1000; 500 was chosen on half of the corpus's speakers): the predicted nods lag
+    /// the real ones. For files only: `nod listen` refuses a model with an advance.
+    #[arg(long, value_name = "MS")]
+    pitch_advance_ms: Option<u32>,
+    /// Read the pitch from the features at these frame offsets, e.g. -25,0,25,50,75 (the
+    /// bundled file model's, chosen on half of the corpus's speakers; positive: ahead): a
+    /// second ridge readout for the pitch alone, fitted as --linear's (README "The tapped pitch
+    /// readout"). For files only: `nod listen` refuses a model with taps.
+    #[arg(
+        long,
+        value_name = "FRAMES",
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        requires = "linear"
+    )]
+    pitch_taps: Option<Vec<i32>>,
 }
 
 /// The neck the arguments ask for: the default on a prosody front end, none on the paper's
@@ -162,6 +184,18 @@ pub fn run(args: &Args) -> Result<()> {
     let features = args.features.or_low_latency(args.low_latency).config();
     let neck = neck(args, &features)?;
     let texture_hz = texture_hz(args)?;
+    if !(0.0..=2.0).contains(&args.texture_stillness) {
+        bail!(
+            "--texture-stillness {}: outside 0..=2 (a share of the training heads' stillness)",
+            args.texture_stillness
+        );
+    }
+    let pitch_advance_ms = args.pitch_advance_ms.unwrap_or(0);
+    nod::model::advance::check(pitch_advance_ms)
+        .map_err(|e| anyhow::anyhow!("--pitch-advance-ms: {e}"))?;
+    if let Some(frames) = &args.pitch_taps {
+        taps::check_frames(frames).map_err(|e| anyhow::anyhow!("--pitch-taps: {e}"))?;
+    }
     let (corpus, opts) = load(args, features)?;
     let clips = training_clips(args, &corpus);
     let mut cfg = TrainConfig::default();
@@ -188,6 +222,18 @@ pub fn run(args: &Args) -> Result<()> {
     })
     .context("training")?;
     bar.finish_and_clear();
+    let pitch_taps = match &args.pitch_taps {
+        Some(frames) => Some(
+            taps::fit(
+                &clips,
+                frames,
+                &trained.normalisation,
+                &ridge_blocks(cfg.front_end, cfg.ridge_lambda),
+            )
+            .context("fitting the tapped pitch readout")?,
+        ),
+        None => None,
+    };
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let model = Model::from_trained(
         trained,
@@ -196,10 +242,14 @@ pub fn run(args: &Args) -> Result<()> {
         &command,
         cfg,
     )
-    .with_neck(neck);
+    .with_neck(neck)
+    .with_pitch_advance(pitch_advance_ms)
+    .and_then(|m| m.with_pitch_taps(pitch_taps))
+    .map_err(anyhow::Error::msg)?;
+    // The texture is fitted to the motion it is added to, advance included.
     let model = match texture_hz {
         Some(hz) => {
-            let fitted = texture::fit(&model, &clips, hz);
+            let fitted = texture::fit(&model, &clips, hz, args.texture_stillness);
             match &fitted {
                 Some(f) => eprintln!(
                     "nod: pause texture {} Hz, {:.2}/{:.2}/{:.2}° (pitch/yaw/roll): the training \
@@ -260,6 +310,8 @@ fn network_only_flags(args: &Args) -> Vec<&'static str> {
         (args.pause_gain.is_some(), "--pause-gain"),
         (args.no_neck, "--no-neck"),
         (args.texture_hz.is_some(), "--texture-hz"),
+        (args.pitch_advance_ms.is_some(), "--pitch-advance-ms"),
+        (args.pitch_taps.is_some(), "--pitch-taps"),
     ];
     given.iter().filter(|g| g.0).map(|g| g.1).collect()
 }

@@ -10,6 +10,7 @@ pub mod frechet;
 pub mod hmm_rows;
 pub mod kinematics;
 pub mod metrics;
+pub mod neck_rows;
 pub mod onsets;
 pub mod report;
 
@@ -51,6 +52,15 @@ pub struct EvalConfig {
     /// a texture fitted per fold on the training clips, as `nod train --texture-hz` does);
     /// `None`: no such row.
     pub texture_hz: Option<f32>,
+    /// The stillness the texture is fitted to, as a share of the training heads'
+    /// ([`crate::model::texture::fit`]).
+    pub texture_of_real: f64,
+    /// The pitch advance of the `linear-advance` row, milliseconds
+    /// ([`crate::model::advance`]); `None`: no such row.
+    pub pitch_advance_ms: Option<u32>,
+    /// The taps of the `linear-taps` rows' pitch readout, frames, and the pitch advance after
+    /// their neck, milliseconds ([`crate::model::taps`]); `None`: no such rows.
+    pub pitch_taps: Option<(Vec<i32>, u32)>,
 }
 
 impl EvalConfig {
@@ -64,6 +74,12 @@ impl EvalConfig {
             features: FeatureConfig::default(),
             neck: NeckConfig::DEFAULT,
             texture_hz: Some(crate::model::texture::DEFAULT_HZ),
+            texture_of_real: crate::model::texture::DEFAULT_OF_REAL,
+            pitch_advance_ms: Some(crate::model::advance::DEFAULT_MS),
+            pitch_taps: Some((
+                crate::model::taps::DEFAULT_FRAMES.to_vec(),
+                crate::model::taps::DEFAULT_ADVANCE_MS,
+            )),
         }
     }
 
@@ -194,6 +210,7 @@ pub fn evaluate(
     cfg: &EvalConfig,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Report, EvalError> {
+    neck_rows::check(cfg)?;
     let n = corpus.clips.len();
     let folds: Vec<(Vec<&Clip>, Vec<&Clip>)> = match cfg.protocol {
         Protocol::ManifestSplit => {
@@ -297,10 +314,7 @@ pub fn evaluate(
     if needs_training {
         names.extend(["bp-paper", "linear"]);
         if prosody {
-            names.push("linear-neck");
-            if cfg.texture_hz.is_some() {
-                names.push("linear-texture");
-            }
+            names.extend(neck_rows::names(cfg));
         }
         // The paper's HMM systems model its own audio features.
         if !prosody {
@@ -371,14 +385,10 @@ pub fn evaluate(
         } else {
             (None, None)
         };
-        let linear_neck = linear
-            .clone()
-            .filter(|_| prosody)
-            .map(|m| m.with_neck(Some(cfg.neck)));
-        let linear_texture = (linear_neck.as_ref().zip(cfg.texture_hz)).map(|(m, hz)| {
-            let fitted = crate::model::texture::fit(m, train_clips, hz);
-            m.clone().with_texture(fitted.map(|f| f.texture))
-        });
+        let neck_models = match &linear {
+            Some(m) if prosody => neck_rows::models(m, cfg, train_clips),
+            _ => vec![],
+        };
         let hmm_fold = with_hmm.then(|| hmm_rows::train_fold(train_clips, cfg.seed, progress));
         for clip in test_clips {
             let reference = Reference::new(
@@ -403,11 +413,9 @@ pub fn evaluate(
                 let predict = |seed: u64| -> Option<Vec<Angles>> {
                     Some(match r.name.as_str() {
                         n if n == main => bp_pred.clone(),
-                        "linear-neck" if needs_training => {
-                            linear_neck.as_ref()?.predict_smoothed(&clip.features)
-                        }
-                        "linear-texture" => {
-                            linear_texture.as_ref()?.predict_smoothed(&clip.features)
+                        n if neck_models.iter().any(|(name, _)| *name == n) => {
+                            let (_, m) = neck_models.iter().find(|(name, _)| *name == n)?;
+                            m.predict_smoothed(&clip.features)
                         }
                         n if n == smooth && given_neck => bp.predict_smoothed(&clip.features),
                         n if n == smooth => crate::model::file::moving_average(

@@ -155,7 +155,7 @@ pub fn to_table(r: &Report) -> String {
     );
     out += "paired with the recorded motion: the paper's measures and the speech-locked gains\n";
     out += &format!(
-        "{:<20} {:>7} {:>7} {:>7} {:>8} {:>13} {:>7} {:>7} {:>7} {:>13} {:>7}\n",
+        "{:<22} {:>7} {:>7} {:>7} {:>8} {:>13} {:>7} {:>7} {:>7} {:>13} {:>7}\n",
         "method",
         "MSE",
         "RMSE°",
@@ -171,7 +171,7 @@ pub fn to_table(r: &Report) -> String {
     for m in &r.methods {
         let (s, e) = (&m.mean, &m.se);
         out += &format!(
-            "{:<20} {:>7} {:>7} {:>7} {:>8} {:>13} {:>7} {:>7} {:>7} {:>13} {:>7}\n",
+            "{:<22} {:>7} {:>7} {:>7} {:>8} {:>13} {:>7} {:>7} {:>7} {:>13} {:>7}\n",
             m.name,
             f(s.mse),
             f(s.rmse_deg),
@@ -187,7 +187,7 @@ pub fn to_table(r: &Report) -> String {
     }
     out += "\nhow it moves, against the real motion's distribution\n";
     out += &format!(
-        "{:<20} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
+        "{:<22} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
         "method",
         "amp",
         "vel",
@@ -202,7 +202,7 @@ pub fn to_table(r: &Report) -> String {
     for m in &r.methods {
         let s = &m.mean;
         out += &format!(
-            "{:<20} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
+            "{:<22} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
             m.name,
             f(s.amplitude_ratio),
             f(s.velocity_ratio),

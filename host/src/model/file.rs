@@ -6,8 +6,10 @@
 //! damaged file is caught whichever field was touched. Loading checks every field (shapes,
 //! finiteness, ranges, with checked arithmetic) before a model is used.
 
+use super::advance;
 use super::mlp::{Mlp, Shape};
 use super::neck::{Neck, NeckConfig};
+use super::taps::PitchTaps;
 use super::texture::TextureConfig;
 use super::train::{Mode, Normalisation, TrainConfig, Trained};
 use crate::corpus::Angles;
@@ -112,6 +114,16 @@ struct FileV2 {
     /// Absent in files without a neck (the paper's network), so their checksums still hold.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     neck: Option<NeckConfig>,
+    /// Absent when 0 (files from before it, the paper's network), so their checksums still hold.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pitch_advance_ms: u32,
+    /// Absent in files without one, so their checksums still hold.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pitch_taps: Option<PitchTaps>,
+}
+
+fn is_zero(ms: &u32) -> bool {
+    *ms == 0
 }
 
 /// A trained model, ready to predict.
@@ -129,6 +141,12 @@ pub struct Model {
     pub evaluation: Option<serde_json::Value>,
     /// The neck its output goes through ([`super::neck`]; prosody front ends only).
     pub neck: Option<NeckConfig>,
+    /// How far ahead of the voice its pitch is played, milliseconds ([`super::advance`]; files
+    /// only: live audio refuses a model with one).
+    pub pitch_advance_ms: u32,
+    /// The pitch readout over feature taps that replaces the network's pitch
+    /// ([`super::taps`]; files only).
+    pub pitch_taps: Option<PitchTaps>,
 }
 
 /// A model file that cannot be used, and why.
@@ -273,6 +291,8 @@ impl Model {
             },
             evaluation: None,
             neck: None,
+            pitch_advance_ms: 0,
+            pitch_taps: None,
         }
     }
 
@@ -292,17 +312,39 @@ impl Model {
         self
     }
 
-    /// Predicted head angles (degrees, pitch/yaw/roll) for each feature frame.
+    /// The model with its pitch played `ms` ahead ([`super::advance`]), or why it cannot be.
+    pub fn with_pitch_advance(mut self, ms: u32) -> Result<Self, String> {
+        advance::check(ms)?;
+        self.pitch_advance_ms = ms;
+        Ok(self)
+    }
+
+    /// The model with its pitch read by `taps` ([`super::taps`]), or why it cannot be.
+    pub fn with_pitch_taps(mut self, taps: Option<PitchTaps>) -> Result<Self, String> {
+        if let Some(t) = &taps {
+            t.check()?;
+        }
+        self.pitch_taps = taps;
+        Ok(self)
+    }
+
+    /// Predicted head angles (degrees, pitch/yaw/roll) for each feature frame: the network's
+    /// output, its pitch replaced by the tapped readout's if the model has one.
     pub fn predict(&self, features: &[[f32; FEATURE_DIM]]) -> Vec<Angles> {
         let n = &self.normalisation;
         let x = ndarray::Array2::from_shape_fn((features.len(), FEATURE_DIM), |(r, c)| {
             (features[r][c] - n.input_mean[c]) / n.input_std[c]
         });
         let y = self.net.forward(x.view());
-        y.rows()
+        let mut out: Vec<Angles> = y
+            .rows()
             .into_iter()
             .map(|r| std::array::from_fn(|k| r[k] * n.output_std[k] + n.output_mean[k]))
-            .collect()
+            .collect();
+        if let Some(taps) = &self.pitch_taps {
+            taps.apply(n, features, &mut out);
+        }
+        out
     }
 
     /// One frame's prediction without allocating: `hidden` is scratch of
@@ -328,14 +370,27 @@ impl Model {
     /// lookahead is already spent, so its output goes through the model's causal neck, if it
     /// has one.
     pub fn predict_smoothed(&self, features: &[[f32; FEATURE_DIM]]) -> Vec<Angles> {
-        let raw = self.predict(features);
-        match (self.features.front_end, self.neck) {
-            (FrontEnd::Paper, _) => moving_average(&raw, OUTPUT_SMOOTHING_FRAMES),
+        self.smooth(&self.predict(features), features, self.neck)
+    }
+
+    /// The output stage of [`Model::predict_smoothed`] on the network's output `raw`, with
+    /// `neck` in place of the model's own (the pause texture's fit tries necks on one
+    /// prediction), the pitch advance last.
+    pub(crate) fn smooth(
+        &self,
+        raw: &[Angles],
+        features: &[[f32; FEATURE_DIM]],
+        neck: Option<NeckConfig>,
+    ) -> Vec<Angles> {
+        let mut out = match (self.features.front_end, neck) {
+            (FrontEnd::Paper, _) => moving_average(raw, OUTPUT_SMOOTHING_FRAMES),
             (FrontEnd::Prosody | FrontEnd::Blend, Some(neck)) => {
-                Neck::apply(neck, self.rest(), &raw, features)
+                Neck::apply(neck, self.rest(), raw, features)
             }
-            (FrontEnd::Prosody | FrontEnd::Blend, None) => raw,
-        }
+            (FrontEnd::Prosody | FrontEnd::Blend, None) => raw.to_vec(),
+        };
+        advance::apply(&mut out, self.pitch_advance_ms);
+        out
     }
 
     /// The pose the model rests at: its output mean, degrees.
@@ -369,6 +424,8 @@ impl Model {
             training: self.training.clone(),
             evaluation: self.evaluation.clone(),
             neck: self.neck,
+            pitch_advance_ms: self.pitch_advance_ms,
+            pitch_taps: self.pitch_taps.clone(),
         };
         let text = with_checksum(&file).map_err(|e| io(std::io::Error::other(e)))?;
         crate::files::AtomicFile::write_whole(path, text.as_bytes()).map_err(|e| io(e.error))?;
@@ -480,6 +537,11 @@ impl Model {
                 ));
             }
         }
+        advance::check(file.pitch_advance_ms)
+            .map_err(|e| invalid(format!("pitch_advance_ms: {e}")))?;
+        if let Some(t) = &file.pitch_taps {
+            t.check().map_err(|e| invalid(format!("pitch_taps: {e}")))?;
+        }
         Ok(Self {
             features: file.features,
             normalisation: file.normalisation,
@@ -487,6 +549,8 @@ impl Model {
             training: file.training,
             evaluation: file.evaluation,
             neck: file.neck,
+            pitch_advance_ms: file.pitch_advance_ms,
+            pitch_taps: file.pitch_taps,
         })
     }
 }
@@ -494,6 +558,7 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Bundled;
 
     fn bundled() -> serde_json::Value {
         serde_json::from_str(include_str!("../../../assets/model/nod-paper.json")).expect("json")
@@ -528,6 +593,25 @@ mod tests {
         let mut edited = v.clone();
         edited["training"]["command"] = "nod train --something-else".into();
         assert!(refused(&edited.to_string()).contains("does not match its checksum"));
+    }
+
+    #[test]
+    fn tiny_weights_keep_their_checksum_through_save_and_load() {
+        // A ridge readout gives a feature that never varies subnormal weights. serde_json
+        // without `float_roundtrip` parses such numbers to a neighbouring f64, so the loaded
+        // content printed differently from what was summed, and a fresh model was refused as
+        // "damaged or edited".
+        let mut m = Model::from_json(&bundled().to_string(), Path::new("p.json")).expect("loads");
+        let mut params = m.net.params();
+        for (i, w) in params.iter_mut().take(64).enumerate() {
+            *w = f64::from(-2.047_353e-39_f32 * (1.0 + i as f32 / 7.0));
+        }
+        m.net = Mlp::from_params(m.net.shape(), &params).expect("shape");
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("tiny.json");
+        m.save(&path).expect("save");
+        let again = Model::load(&path).expect("its own checksum holds");
+        assert_eq!(again.net, m.net);
     }
 
     #[test]
@@ -584,7 +668,28 @@ mod tests {
             serde_json::from_str(include_str!("../../../assets/model/nod-default.json"))
                 .expect("json");
         let m = Model::from_json(&default.to_string(), Path::new("d.json")).expect("loads");
-        assert_eq!(m.neck, Some(NeckConfig::DEFAULT));
+        // The bundled models: the default neck with a 1 Hz pause texture; the file model reads
+        // its pitch through taps and plays it ahead, the live one can do neither.
+        let taps = crate::model::taps::DEFAULT_FRAMES.to_vec();
+        for (bundled, advance_ms, frames) in [
+            (&m, crate::model::taps::DEFAULT_ADVANCE_MS, Some(taps)),
+            (&Bundled::Live.model().expect("live"), 0, None),
+        ] {
+            let neck = bundled.neck.expect("a neck");
+            assert_eq!(
+                (neck.natural_hz, neck.pause_gain, neck.texture.map(|t| t.hz)),
+                (
+                    NeckConfig::DEFAULT.natural_hz,
+                    NeckConfig::DEFAULT.pause_gain,
+                    Some(1.0)
+                )
+            );
+            assert_eq!(bundled.pitch_advance_ms, advance_ms);
+            assert_eq!(
+                bundled.pitch_taps.as_ref().map(|t| t.frames.clone()),
+                frames
+            );
+        }
         let dir = tempfile::tempdir().expect("tmp");
         let path = dir.path().join("again.json");
         m.save(&path).expect("save");
@@ -628,6 +733,47 @@ mod tests {
         let paper = Model::from_json(&bundled().to_string(), Path::new("p.json")).expect("loads");
         assert_eq!(paper.neck, None);
         assert_eq!(paper.with_neck(Some(NeckConfig::DEFAULT)).neck, None);
+    }
+
+    #[test]
+    fn a_pitch_advance_is_kept_checked_and_covered_by_the_checksum() {
+        let m = Model::from_json(&bundled().to_string(), Path::new("p.json")).expect("loads");
+        assert_eq!(m.pitch_advance_ms, 0);
+        assert!(m.clone().with_pitch_advance(1005).is_err());
+        let ahead = m
+            .clone()
+            .with_pitch_advance(200)
+            .expect("a whole 20 frames");
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("ahead.json");
+        ahead.save(&path).expect("save");
+        assert_eq!(Model::load(&path).expect("loads").pitch_advance_ms, 200);
+        let on_disk: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).expect("read")).expect("json");
+        assert_eq!(on_disk["pitch_advance_ms"], 200);
+        let mut edited = on_disk.clone();
+        edited["pitch_advance_ms"] = 300.into();
+        assert!(refused(&edited.to_string()).contains("does not match its checksum"));
+        let mut wild = on_disk;
+        wild["pitch_advance_ms"] = 405.into();
+        let sum = content_checksum(&wild);
+        wild[CHECKSUM_KEY] = sum.into();
+        assert!(
+            refused(&wild.to_string())
+                .contains("pitch_advance_ms: 405 ms is not a whole number of 10 ms frames")
+        );
+        // Frame t's pitch is the unadvanced model's at t + 20; yaw and roll are its own.
+        let features: Vec<[f32; FEATURE_DIM]> = (0..120)
+            .map(|t| std::array::from_fn(|c| ((t * 7 + c * 3) % 11) as f32))
+            .collect();
+        let (plain, moved) = (
+            m.predict_smoothed(&features),
+            ahead.predict_smoothed(&features),
+        );
+        for t in 0..features.len() {
+            assert_eq!(moved[t][0], plain[(t + 20).min(119)][0], "frame {t}");
+            assert_eq!(moved[t][1..], plain[t][1..], "frame {t}");
+        }
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The model stage: the paper's 42-80-3 back-propagation network, its training (scaled
 //! conjugate gradient), model files, and prediction.
 
+pub mod advance;
 pub mod bundled;
 pub mod file;
 pub mod fitted;
@@ -9,6 +10,7 @@ pub mod neck;
 pub mod predictor;
 pub mod ridge;
 pub mod scg;
+pub mod taps;
 pub mod texture;
 pub mod train;
 

@@ -9,6 +9,8 @@ use crate::hmm::file::{self as hmm_file, HmmModel};
 use std::path::Path;
 
 /// A loaded model of either kind.
+// One per command or listener, never in a collection: its size costs nothing worth a box.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Predictor {
     /// A network (frame by frame).

@@ -15,7 +15,7 @@
 //! seed, so the same audio gives the same motion in files, live and tests.
 
 use super::Model;
-use super::neck::{DT_S, Neck, NeckConfig, critically_damped_step};
+use super::neck::{DT_S, NeckConfig, critically_damped_step};
 use crate::corpus::{Angles, Clip};
 use crate::eval::metrics::{speech_frames, stillness_ratio};
 use rand_chacha::ChaCha8Rng;
@@ -30,6 +30,13 @@ pub const MAX_DEG: f32 = 30.0;
 /// The corner frequency `nod eval`'s `linear-texture` row uses, Hz, chosen by
 /// `examples/texture_search` (README "The pause texture").
 pub const DEFAULT_HZ: f32 = 1.0;
+/// The stillness [`fit`] aims the bundled models' textures at, as a share of the training
+/// heads' stillness ratio: on a new voice the fitted texture overshoots the real stillness
+/// (1.0 gave 0.98 against the real 0.95 on the tuning half of `examples/tap_search`), and
+/// every degree of motion that follows nothing dilutes what follows the voice; 0.8 is the
+/// weakest share tried whose tuning-half stillness is within 25 % of the real (README "The
+/// pause texture").
+pub const DEFAULT_OF_REAL: f64 = 0.8;
 /// Largest amplitude [`fit`] tries, in units of the training motion's standard deviation.
 pub const MAX_SHARE: f32 = 2.0;
 
@@ -115,10 +122,10 @@ pub struct Fitted {
 }
 
 /// The texture at which `model`'s neck moves in its training clips' pauses, relative to its
-/// speech, as much as the real heads do there (mean stillness ratio over `clips`), at most
-/// [`MAX_SHARE`] times the training motion's standard deviation; `None` when the model has no
-/// neck, or already moves as much without one.
-pub fn fit(model: &Model, clips: &[&Clip], hz: f32) -> Option<Fitted> {
+/// speech, `of_real` times as much as the real heads do there (mean stillness ratio over
+/// `clips`; 1: as much), at most [`MAX_SHARE`] times the training motion's standard deviation;
+/// `None` when the model has no neck, or already moves as much without one.
+pub fn fit(model: &Model, clips: &[&Clip], hz: f32, of_real: f64) -> Option<Fitted> {
     let neck = model.neck?;
     let speech: Vec<Vec<bool>> = clips.iter().map(|c| speech_frames(&c.log_energy)).collect();
     let real_ratio = mean_ratio(clips.iter().map(|c| c.angles.as_slice()), &speech)?;
@@ -133,8 +140,9 @@ pub fn fit(model: &Model, clips: &[&Clip], hz: f32) -> Option<Fitted> {
             texture: (share > 0.0).then_some(texture),
             ..neck
         };
+        // The motion as the model will play it, pitch advance included.
         let moved: Vec<Vec<Angles>> = (clips.iter().zip(&raw))
-            .map(|(c, r)| Neck::apply(cfg, model.rest(), r, &c.features))
+            .map(|(c, r)| model.smooth(r, &c.features, Some(cfg)))
             .collect();
         let ratio = mean_ratio(moved.iter().map(Vec::as_slice), &speech)?;
         Some(Fitted {
@@ -143,17 +151,18 @@ pub fn fit(model: &Model, clips: &[&Clip], hz: f32) -> Option<Fitted> {
             real_ratio,
         })
     };
-    if at(0.0).is_none_or(|f| f.ratio >= real_ratio) {
+    let aim = real_ratio * of_real;
+    if at(0.0).is_none_or(|f| f.ratio >= aim) {
         return None;
     }
     let (mut lo, mut hi) = (0.0f32, MAX_SHARE);
     let most = at(hi)?;
-    if most.ratio <= real_ratio {
+    if most.ratio <= aim {
         return Some(most);
     }
     for _ in 0..20 {
         let mid = 0.5 * (lo + hi);
-        if at(mid).is_some_and(|f| f.ratio < real_ratio) {
+        if at(mid).is_some_and(|f| f.ratio < aim) {
             lo = mid;
         } else {
             hi = mid;
@@ -243,7 +252,7 @@ mod tests {
         let real = mean_ratio(refs.iter().map(|c| c.angles.as_slice()), &speech).expect("real");
         assert!(real > 0.8, "{real}");
         assert!(ratio(&m, &refs) < 0.5 * real, "the gate stills the pauses");
-        let f = fit(&m, &refs, 1.0).expect("a texture");
+        let f = fit(&m, &refs, 1.0, 1.0).expect("a texture");
         let t = f.texture;
         assert!(
             t.deg.iter().all(|&d| d > 0.0) && t.deg[0] > t.deg[2],
@@ -260,9 +269,9 @@ mod tests {
         let still = |t: f32, talking: bool| if talking { sway(t, true) } else { [0.0; 3] };
         let clips = [clip(3, still), clip(4, still)];
         let refs: Vec<&Clip> = clips.iter().collect();
-        assert_eq!(fit(&model(&refs), &refs, 1.0), None);
+        assert_eq!(fit(&model(&refs), &refs, 1.0, 1.0), None);
         // Nor does a model without a neck.
-        assert_eq!(fit(&m.with_neck(None), &refs, 1.0), None);
+        assert_eq!(fit(&m.with_neck(None), &refs, 1.0, 1.0), None);
     }
 
     fn run(config: TextureConfig, n: usize) -> Vec<Angles> {

@@ -1,0 +1,75 @@
+//! The rows of `nod eval` built on a fold's linear readout and its neck: `linear-neck` (the
+//! neck alone), `linear-texture` (a pause texture in it), `linear-advance` (the pitch played
+//! ahead, [`crate::model::advance`]), `linear-taps` (the pitch read through feature taps,
+//! [`crate::model::taps`], and advanced) and `linear-taps-texture` (that with the texture: the
+//! bundled file model's recipe). Each is what `nod train --linear` with those flags writes on
+//! the fold's training clips: the texture is fitted to the motion it is added to.
+
+use super::{EvalConfig, EvalError};
+use crate::corpus::Clip;
+use crate::model::train::ridge_blocks;
+use crate::model::{Model, taps, texture};
+
+/// The rows' names in table order, for `cfg`.
+pub fn names(cfg: &EvalConfig) -> Vec<&'static str> {
+    let texture = cfg.texture_hz.is_some();
+    let mut names = vec!["linear-neck"];
+    names.extend(texture.then_some("linear-texture"));
+    names.extend(cfg.pitch_advance_ms.map(|_| "linear-advance"));
+    if cfg.pitch_taps.is_some() {
+        names.push("linear-taps");
+        names.extend(texture.then_some("linear-taps-texture"));
+    }
+    names
+}
+
+/// Why `cfg`'s advance or taps cannot be used, if they cannot.
+pub fn check(cfg: &EvalConfig) -> Result<(), EvalError> {
+    let advances = cfg
+        .pitch_advance_ms
+        .iter()
+        .chain(cfg.pitch_taps.iter().map(|t| &t.1));
+    for &ms in advances {
+        crate::model::advance::check(ms)
+            .map_err(|e| EvalError::Protocol(format!("pitch advance: {e}")))?;
+    }
+    if let Some((frames, _)) = &cfg.pitch_taps {
+        taps::check_frames(frames).map_err(|e| EvalError::Protocol(format!("pitch taps: {e}")))?;
+    }
+    Ok(())
+}
+
+/// The rows' models in table order: the fold's linear readout `linear` given `cfg`'s neck,
+/// texture, advance and taps (checked by [`check`]).
+pub fn models(
+    linear: &Model,
+    cfg: &EvalConfig,
+    train_clips: &[&Clip],
+) -> Vec<(&'static str, Model)> {
+    let neck = linear.clone().with_neck(Some(cfg.neck));
+    let textured = |m: &Model| {
+        cfg.texture_hz.map(|hz| {
+            let fitted = texture::fit(m, train_clips, hz, cfg.texture_of_real);
+            m.clone().with_texture(fitted.map(|f| f.texture))
+        })
+    };
+    let mut rows = vec![("linear-neck", neck.clone())];
+    rows.extend(textured(&neck).map(|m| ("linear-texture", m)));
+    let advanced = |m: &Model, ms: u32| m.clone().with_pitch_advance(ms).ok();
+    rows.extend(
+        (cfg.pitch_advance_ms)
+            .and_then(|ms| advanced(&neck, ms))
+            .map(|m| ("linear-advance", m)),
+    );
+    let blocks = ridge_blocks(cfg.features.front_end, cfg.training.ridge_lambda);
+    let tapped = cfg.pitch_taps.as_ref().and_then(|(frames, ms)| {
+        let t = taps::fit(train_clips, frames, &linear.normalisation, &blocks).ok()?;
+        advanced(&neck, *ms)?.with_pitch_taps(Some(t)).ok()
+    });
+    if let Some(m) = tapped {
+        let both = textured(&m);
+        rows.push(("linear-taps", m));
+        rows.extend(both.map(|m| ("linear-taps-texture", m)));
+    }
+    rows
+}
