@@ -66,13 +66,19 @@ fn leave_one_speaker_out(
     scores
 }
 
-/// `base` with its pitch read through `frames` fitted on `clips`, advanced by `ms`.
-fn tapped(base: &Model, clips: &[&Clip], frames: Option<&[i32]>, ms: u32) -> Model {
+/// `base` with its pitch read through `frames` fitted on `clips`, once per advance of `ms`.
+fn tapped(base: &Model, clips: &[&Clip], frames: Option<&[i32]>, ms: &[u32]) -> Vec<Model> {
     let blocks = ridge_blocks(base.features.front_end, RIDGE_LAMBDA);
     let fitted = frames.map(|f| taps::fit(clips, f, &base.normalisation, &blocks).expect("fit"));
-    (base.clone().with_pitch_taps(fitted))
-        .and_then(|m| m.with_pitch_advance(ms))
-        .expect("checked settings")
+    let with_taps = base.clone().with_pitch_taps(fitted).expect("checked taps");
+    (ms.iter())
+        .map(|&ms| {
+            with_taps
+                .clone()
+                .with_pitch_advance(ms)
+                .expect("a checked advance")
+        })
+        .collect()
 }
 
 fn main() {
@@ -86,9 +92,10 @@ fn main() {
         None => format!("no taps, +{ms} ms"),
         Some(f) => format!("{f:?} +{ms} ms"),
     };
+    // In grid order: every advance of a tap set after each other.
     let step1 = leave_one_speaker_out(&corpus, &features, &|clips, base| {
-        grid.iter()
-            .map(|&(t, ms)| tapped(base, clips, t, ms))
+        (TAPS.iter())
+            .flat_map(|&t| tapped(base, clips, t, &ADVANCES_MS))
             .collect()
     });
     let pitch_r = |s: &[Scores]| average(s).r[0].unwrap_or(f64::MIN);
@@ -97,7 +104,7 @@ fn main() {
         .expect("a grid");
     let (frames, ms) = grid[best];
     let step2 = leave_one_speaker_out(&corpus, &features, &|clips, base| {
-        let m = tapped(base, clips, frames, ms);
+        let m = tapped(base, clips, frames, &[ms]).remove(0);
         SHARES
             .iter()
             .map(|&share| {
