@@ -109,6 +109,10 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
     let raw = support::numbers(&js(&c, "return window.nod.preview.axes[0].raw;").await);
     let top = raw.iter().copied().fold(f64::MIN, f64::max);
     assert!(top > 0.6, "the clip's raw pitch peaks at {top}°");
+    // Without the deadband: with it, a clip that creeps past a limit leaves the joint up to a
+    // deadband short of it (the commanded angle moves only in deadband steps), so whether the
+    // report shows time at the limit would depend on how fast this clip's pitch crosses it.
+    set_input(&c, "deadband_deg", 0.0, "change").await;
     set_input(&c, "max_deg-pitch", 2.0, "change").await;
     browser::wait_for(
         &c,
@@ -130,6 +134,7 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
         .await
         .expect("text");
     assert_ne!(at_limit, "0.0 %", "the report shows time at the limit");
+    set_input(&c, "deadband_deg", 0.088, "change").await;
 
     // An invalid value is refused with its key and range, and nothing can be saved.
     set_input(&c, "max_deg-pitch", -40.0, "change").await;

@@ -5,7 +5,7 @@ from which libFuzzer mutates. Inputs a fuzzer once failed on are kept there as t
 the harness once wrongly expected; servo_device/duplicate_ids_collide.bin: it gives two servos
 one ID, whose replies collide on purpose). robot_toml and model_json take the bundled files as they are:
     cp host/src/robot.default.toml fuzz/seeds/robot_toml/robot.toml
-    cp assets/model/nod-live.json fuzz/seeds/model_json/
+    cp assets/model/nod-live.json assets/model/nod-default.json fuzz/seeds/model_json/
 """
 import math
 import pathlib

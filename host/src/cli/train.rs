@@ -113,9 +113,10 @@ pub struct Args {
     /// overshoots it).
     #[arg(long, value_name = "SHARE", requires = "texture_hz", default_value_t = texture::DEFAULT_OF_REAL)]
     texture_stillness: f64,
-    /// Play the model's pitch this many milliseconds ahead of the voice (whole 10 ms frames,
-    /// at most 1000; 500 was chosen on half of the corpus's speakers): the predicted nods lag
-    /// the real ones. For files only: `nod listen` refuses a model with an advance.
+    /// Play the model's pitch this many milliseconds ahead of the voice, after the neck (whole
+    /// 10 ms frames, at most 1000; chosen on half of the corpus's speakers: 500 alone, 150 with
+    /// the bundled model's --pitch-taps): the predicted nods lag the real ones. For files only:
+    /// `nod listen` refuses a model with an advance.
     #[arg(long, value_name = "MS")]
     pitch_advance_ms: Option<u32>,
     /// Read the pitch from the features at these frame offsets, e.g. -25,0,25,50,75 (the

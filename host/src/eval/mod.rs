@@ -386,7 +386,7 @@ pub fn evaluate(
             (None, None)
         };
         let neck_models = match &linear {
-            Some(m) if prosody => neck_rows::models(m, cfg, train_clips),
+            Some(m) if prosody => neck_rows::models(m, cfg, train_clips, f + 1)?,
             _ => vec![],
         };
         let hmm_fold = with_hmm.then(|| hmm_rows::train_fold(train_clips, cfg.seed, progress));

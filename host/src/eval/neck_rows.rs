@@ -40,12 +40,14 @@ pub fn check(cfg: &EvalConfig) -> Result<(), EvalError> {
 }
 
 /// The rows' models in table order: the fold's linear readout `linear` given `cfg`'s neck,
-/// texture, advance and taps (checked by [`check`]).
+/// texture, advance and taps (checked by [`check`]), fitted on fold `fold`'s `train_clips`.
 pub fn models(
     linear: &Model,
     cfg: &EvalConfig,
     train_clips: &[&Clip],
-) -> Vec<(&'static str, Model)> {
+    fold: usize,
+) -> Result<Vec<(&'static str, Model)>, EvalError> {
+    let checked = |m: Result<Model, String>| m.map_err(EvalError::Protocol);
     let neck = linear.clone().with_neck(Some(cfg.neck));
     let textured = |m: &Model| {
         cfg.texture_hz.map(|hz| {
@@ -55,21 +57,21 @@ pub fn models(
     };
     let mut rows = vec![("linear-neck", neck.clone())];
     rows.extend(textured(&neck).map(|m| ("linear-texture", m)));
-    let advanced = |m: &Model, ms: u32| m.clone().with_pitch_advance(ms).ok();
-    rows.extend(
-        (cfg.pitch_advance_ms)
-            .and_then(|ms| advanced(&neck, ms))
-            .map(|m| ("linear-advance", m)),
-    );
-    let blocks = ridge_blocks(cfg.features.front_end, cfg.training.ridge_lambda);
-    let tapped = cfg.pitch_taps.as_ref().and_then(|(frames, ms)| {
-        let t = taps::fit(train_clips, frames, &linear.normalisation, &blocks).ok()?;
-        advanced(&neck, *ms)?.with_pitch_taps(Some(t)).ok()
-    });
-    if let Some(m) = tapped {
+    if let Some(ms) = cfg.pitch_advance_ms {
+        rows.push((
+            "linear-advance",
+            checked(neck.clone().with_pitch_advance(ms))?,
+        ));
+    }
+    if let Some((frames, ms)) = &cfg.pitch_taps {
+        let blocks = ridge_blocks(cfg.features.front_end, cfg.training.ridge_lambda);
+        let t = taps::fit(train_clips, frames, &linear.normalisation, &blocks)
+            .map_err(|error| EvalError::Train { fold, error })?;
+        let m = checked(neck.clone().with_pitch_advance(*ms))?;
+        let m = checked(m.with_pitch_taps(Some(t)))?;
         let both = textured(&m);
         rows.push(("linear-taps", m));
         rows.extend(both.map(|m| ("linear-taps-texture", m)));
     }
-    rows
+    Ok(rows)
 }

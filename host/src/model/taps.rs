@@ -109,7 +109,7 @@ pub fn check_frames(frames: &[i32]) -> Result<(), String> {
             frames.len()
         ));
     }
-    if let Some(f) = frames.iter().find(|f| f.abs() > MAX_OFFSET_FRAMES) {
+    if let Some(f) = (frames.iter()).find(|f| f.unsigned_abs() > MAX_OFFSET_FRAMES.unsigned_abs()) {
         return Err(format!(
             "a tap at {f} frames is beyond ±{MAX_OFFSET_FRAMES}"
         ));
