@@ -93,6 +93,31 @@ pub struct Clip {
     pub removed_mean: Angles,
 }
 
+#[cfg(test)]
+impl Clip {
+    /// A clip for unit tests: `features` and `angles` frame by frame, every frame valid and
+    /// voiced at log energy 0, its own speaker, no audio.
+    pub(crate) fn synthetic(
+        name: &str,
+        features: Vec<[f32; FEATURE_DIM]>,
+        angles: Vec<Angles>,
+    ) -> Self {
+        let n = features.len();
+        Self {
+            name: name.into(),
+            speaker: name.into(),
+            split: Split::Train,
+            audio: vec![],
+            features,
+            voiced: vec![true; n],
+            log_energy: vec![0.0; n],
+            angles,
+            valid: vec![true; n],
+            removed_mean: [0.0; 3],
+        }
+    }
+}
+
 impl Clip {
     /// Features and head angles of the frames where the tracker saw the face.
     pub fn valid_frames(&self) -> impl Iterator<Item = (&[f32; FEATURE_DIM], &Angles)> {

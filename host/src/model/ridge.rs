@@ -221,7 +221,6 @@ fn solve(rows: &[Row], columns: &std::ops::Range<usize>, lambda: f64) -> Option<
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::corpus::Split;
     use crate::model::file::Model;
     use crate::model::train::{Mode, TrainConfig};
     use rand_chacha::ChaCha8Rng;
@@ -242,18 +241,8 @@ mod tests {
         let features: Vec<[f32; FEATURE_DIM]> = (0..n)
             .map(|_| std::array::from_fn(|_| noise(&mut rng)))
             .collect();
-        Clip {
-            name: name.into(),
-            speaker: name.into(),
-            split: Split::Train,
-            audio: vec![],
-            angles: features.iter().map(&angles).collect(),
-            voiced: vec![true; n],
-            log_energy: vec![0.0; n],
-            valid: vec![true; n],
-            features,
-            removed_mean: [0.0; 3],
-        }
+        let angles = features.iter().map(&angles).collect();
+        Clip::synthetic(name, features, angles)
     }
 
     fn r(a: &[f32], b: &[f32]) -> f64 {

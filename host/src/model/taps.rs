@@ -251,7 +251,6 @@ pub fn fit(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::corpus::Split;
     use rand_chacha::ChaCha8Rng;
     use rand_chacha::rand_core::{Rng, SeedableRng};
 
@@ -281,18 +280,7 @@ mod tests {
         let angles = (0..n)
             .map(|t| [gain * features[(t + 20).min(n - 1)][5], 0.0, 0.0])
             .collect();
-        Clip {
-            name: format!("c{seed}"),
-            speaker: format!("s{seed}"),
-            split: Split::Train,
-            audio: vec![],
-            features,
-            voiced: vec![true; n],
-            log_energy: vec![0.0; n],
-            angles,
-            valid: vec![true; n],
-            removed_mean: [0.0; 3],
-        }
+        Clip::synthetic(&format!("c{seed}"), features, angles)
     }
 
     fn one_block(lambda: f64) -> Vec<Block> {

@@ -182,7 +182,6 @@ fn mean_ratio<'a>(tracks: impl Iterator<Item = &'a [Angles]>, speech: &[Vec<bool
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::corpus::Split;
     use crate::features::{FEATURE_DIM, FeatureConfig};
     use crate::model::neck::{GATE_FEATURE, TEXTURE_GATE_FEATURE, TEXTURE_TALK_FEATURE};
     use crate::model::ridge;
@@ -203,19 +202,13 @@ mod tests {
                 f
             })
             .collect();
+        let angles = (0..n).map(|i| head(i as f32 * DT_S, talking(i))).collect();
         Clip {
-            name: format!("c{seed}"),
-            speaker: format!("s{seed}"),
-            split: Split::Train,
-            audio: vec![],
-            angles: (0..n).map(|i| head(i as f32 * DT_S, talking(i))).collect(),
             voiced: (0..n).map(talking).collect(),
             log_energy: (0..n)
                 .map(|i| if talking(i) { 0.0 } else { -20.0 })
                 .collect(),
-            valid: vec![true; n],
-            features,
-            removed_mean: [0.0; 3],
+            ..Clip::synthetic(&format!("c{seed}"), features, angles)
         }
     }
 
