@@ -410,13 +410,11 @@ pub fn evaluate(
                 None => vec![],
             };
             for (r, div) in results.iter_mut().zip(&mut diversity) {
+                let neck_model = (neck_models.iter()).find(|(name, _)| *name == r.name.as_str());
                 let predict = |seed: u64| -> Option<Vec<Angles>> {
                     Some(match r.name.as_str() {
                         n if n == main => bp_pred.clone(),
-                        n if neck_models.iter().any(|(name, _)| *name == n) => {
-                            let (_, m) = neck_models.iter().find(|(name, _)| *name == n)?;
-                            m.predict_smoothed(&clip.features)
-                        }
+                        _ if neck_model.is_some() => neck_model?.1.predict_smoothed(&clip.features),
                         n if n == smooth && given_neck => bp.predict_smoothed(&clip.features),
                         n if n == smooth => crate::model::file::moving_average(
                             &bp_pred,

@@ -14,7 +14,7 @@ use crate::corpus::Angles;
 use crate::features::{FEATURE_DIM, FeatureConfig};
 use crate::labels::{self, Scheme, rules, segment};
 use crate::model::ModelError;
-use crate::model::file::{parse_envelope, read_text, verify_checksum, with_checksum};
+use crate::model::envelope::{parse_envelope, read_text, verify_checksum, with_checksum};
 use std::path::Path;
 
 /// The `format` field of a trajectory-HMM model file.
@@ -333,7 +333,7 @@ mod tests {
     use super::*;
     use crate::hmm::system::fixtures::{system, unit};
     use crate::model::Predictor;
-    use crate::model::file::{CHECKSUM_KEY, content_checksum};
+    use crate::model::envelope::{CHECKSUM_KEY, content_checksum};
 
     fn model() -> HmmModel {
         HmmModel {

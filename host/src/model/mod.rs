@@ -3,6 +3,7 @@
 
 pub mod advance;
 pub mod bundled;
+pub mod envelope;
 pub mod file;
 pub mod fitted;
 pub mod mlp;
@@ -15,5 +16,6 @@ pub mod texture;
 pub mod train;
 
 pub use bundled::{Bundled, load_or};
-pub use file::{Model, ModelError};
+pub use envelope::ModelError;
+pub use file::Model;
 pub use predictor::Predictor;

@@ -2,7 +2,7 @@
 //! models) or a trajectory-HMM system (`nod-hmm` files, [`crate::hmm::file`]). The file's
 //! `format` field says which; anything else is refused naming both.
 
-use super::{Model, ModelError, file};
+use super::{Model, ModelError, envelope, file};
 use crate::corpus::Angles;
 use crate::features::{FEATURE_DIM, FeatureConfig};
 use crate::hmm::file::{self as hmm_file, HmmModel};
@@ -22,7 +22,7 @@ pub enum Predictor {
 impl Predictor {
     /// Reads and checks a model file of either kind.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        Self::from_json(&file::read_text(path)?, path)
+        Self::from_json(&envelope::read_text(path)?, path)
     }
 
     /// Parses and checks model JSON of either kind (`path` only names it in errors).
