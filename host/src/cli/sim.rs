@@ -133,6 +133,13 @@ pub fn run(args: &Args) -> Result<()> {
         }
         false => None,
     };
+    // Before the path is printed: whoever reads it may stop the simulator at once, and a
+    // process started in the background by a script inherits SIGINT ignored until a handler is
+    // installed.
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")?;
     match &bridge {
         Some((fw, _)) => println!("{}", fw.link()),
         None => println!("{}", server.path().display()),
@@ -167,10 +174,6 @@ pub fn run(args: &Args) -> Result<()> {
             None => "Ctrl-C to stop".into(),
         }
     );
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = Arc::clone(&stop);
-    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-        .context("installing the Ctrl-C handler")?;
     let start = Instant::now();
     while !stop.load(Ordering::Relaxed)
         && server.is_running()
