@@ -6,13 +6,8 @@ mod support;
 use nod::audio::SpeechFile;
 use nod::features::extract;
 use nod::hmm::file::HmmModel;
-use std::path::Path;
 use support::corpus::synthetic_corpus;
-use support::{nod, parse_csv, sample_i16, sample_wav};
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
+use support::{nod, parse_csv, s, sample_i16, sample_wav};
 
 fn ok(args: &[&str]) -> String {
     let out = nod(args);

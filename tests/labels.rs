@@ -4,13 +4,8 @@
 mod support;
 
 use nod::labels::kmeans::lloyd;
-use std::path::Path;
 use support::corpus::synthetic_corpus;
-use support::{fixture_json, nod, rows3};
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
+use support::{fixture_json, nod, rows3, s};
 
 #[test]
 fn kmeans_matches_scikit_learn_from_the_same_start() {

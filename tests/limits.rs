@@ -2,12 +2,7 @@
 //! stays inside the configured limits whatever the input, and bad configurations are named.
 
 mod support;
-use std::path::Path;
-use support::{nod, parse_csv, sample_wav};
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
+use support::{nod, parse_csv, s, sample_wav};
 
 #[test]
 fn config_init_writes_the_default_and_does_not_overwrite() {

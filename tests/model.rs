@@ -6,32 +6,7 @@ use nod::corpus::{self, LoadOptions};
 use nod::eval::cca::first_canonical_correlation;
 use std::path::Path;
 use support::corpus::synthetic_corpus;
-use support::{nod, parse_csv, root, sample_wav};
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
-
-fn run_ok(args: &[&str]) -> String {
-    let out = nod(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).expect("utf-8")
-}
-
-fn run_err(args: &[&str]) -> String {
-    let out = nod(args);
-    assert_eq!(
-        out.status.code(),
-        Some(1),
-        "{args:?} should fail cleanly: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
+use support::{nod, parse_csv, root, run_err, run_ok, s, sample_wav};
 
 #[test]
 fn cca_matches_numpy_and_scikit_learn() {
@@ -499,13 +474,15 @@ fn leave_one_speaker_out_holds_out_every_clip_of_the_speaker() {
     let linear = method("linear");
     assert!(linear["r_pitch"].as_f64().is_some(), "{linear}");
     // The readout and neck, with a pause texture, with the pitch advance, with the tapped
-    // pitch readout, and that with the texture (the bundled file model's recipe).
+    // pitch readout, that with the texture, and that with accents (the bundled file model's
+    // recipe).
     for name in [
         "linear-neck",
         "linear-texture",
         "linear-advance",
         "linear-taps",
         "linear-taps-texture",
+        "linear-accent",
     ] {
         let m = method(name);
         assert!(m["sync_gain_se"].as_f64().is_some(), "{m}");
@@ -573,117 +550,6 @@ fn nod_train_gives_a_prosody_model_its_neck_or_refuses_why_not() {
         err.contains("need --features prosody, prosody-live, blend or blend-live"),
         "{err}"
     );
-}
-
-#[test]
-fn pitch_taps_and_advance_shape_the_pitch_in_files_and_are_refused_live() {
-    let dir = tempfile::tempdir().expect("tmp");
-    synthetic_corpus(dir.path(), true);
-    let d = dir.path();
-    let train = |out: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "train",
-            "--corpus",
-            s(d),
-            "-o",
-            s(out),
-            "--linear",
-            "--features",
-            "blend",
-        ];
-        args.extend_from_slice(extra);
-        args.iter().map(|a| a.to_string()).collect::<Vec<_>>()
-    };
-    let go = |args: Vec<String>| nod(&args.iter().map(String::as_str).collect::<Vec<_>>());
-    let refused = |args: Vec<String>, why: &str| {
-        let out = go(args);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{err}");
-        assert!(err.contains(why), "{err}");
-        assert!(!d.join("bad.json").exists(), "nothing written");
-    };
-    let json = |p: &Path| -> serde_json::Value {
-        serde_json::from_slice(&std::fs::read(p).expect("model")).expect("json")
-    };
-    let (plain, ahead) = (d.join("plain.json"), d.join("ahead.json"));
-    assert!(go(train(&plain, &[])).status.success());
-    assert!(
-        go(train(&ahead, &["--pitch-advance-ms", "300"]))
-            .status
-            .success()
-    );
-    assert_eq!(json(&ahead)["pitch_advance_ms"], 300);
-    assert!(
-        json(&plain)["pitch_advance_ms"].is_null(),
-        "no advance, no field"
-    );
-    // Same readout, so frame t's pitch is the plain model's at t + 30 frames (the last frame
-    // held); yaw and roll are the plain model's.
-    let predict = |m: &Path| parse_csv(&run_ok(&["predict", s(&sample_wav()), "--model", s(m)])).1;
-    let (p, a) = (predict(&plain), predict(&ahead));
-    assert_eq!(p.len(), a.len());
-    let last = p.len() - 1;
-    for t in 0..p.len() {
-        assert_eq!(a[t][1], p[(t + 30).min(last)][1], "pitch, frame {t}");
-        assert_eq!(a[t][2..], p[t][2..], "yaw and roll, frame {t}");
-    }
-    for (ms, why) in [
-        ("1500", "--pitch-advance-ms: 1500 ms is more than 1000 ms"),
-        (
-            "405",
-            "--pitch-advance-ms: 405 ms is not a whole number of 10 ms frames",
-        ),
-    ] {
-        refused(train(&d.join("bad.json"), &["--pitch-advance-ms", ms]), why);
-    }
-    // Taps: the pitch is the tapped readout's, yaw and roll stay the frame readout's.
-    let tapped = d.join("tapped.json");
-    assert!(
-        go(train(&tapped, &["--pitch-taps=-10,0,20"]))
-            .status
-            .success()
-    );
-    let v = json(&tapped);
-    assert_eq!(v["pitch_taps"]["frames"], serde_json::json!([-10, 0, 20]));
-    assert_eq!(
-        v["pitch_taps"]["weights"].as_array().map(Vec::len),
-        Some(3 * 42 + 1)
-    );
-    let t = predict(&tapped);
-    assert!(
-        t.iter().zip(&p).all(|(t, p)| t[2..] == p[2..]),
-        "yaw and roll"
-    );
-    assert!(t.iter().zip(&p).any(|(t, p)| t[1] != p[1]), "its own pitch");
-    for (taps, why) in [
-        (
-            "--pitch-taps=20,0",
-            "--pitch-taps: taps [20, 0] are not strictly ascending",
-        ),
-        (
-            "--pitch-taps=0,500",
-            "--pitch-taps: a tap at 500 frames is beyond ±200",
-        ),
-    ] {
-        refused(train(&d.join("bad.json"), &[taps]), why);
-    }
-    let hmm = train(
-        &d.join("bad.json"),
-        &["--method", "hmm-hand4", "--pitch-advance-ms", "300"],
-    );
-    refused(hmm, "--pitch-advance-ms only apply to the network");
-    // Live audio has no future: the models are refused with the reason before the head
-    // moves, and so is the bundled file model, which has taps and an advance.
-    let pcm = d.join("silence.raw");
-    std::fs::write(&pcm, vec![0u8; 32_000]).expect("pcm");
-    for model in [ahead, tapped, root().join("assets/model/nod-default.json")] {
-        let err = run_err(&["listen", "--input", s(&pcm), "--sim", "--model", s(&model)]);
-        assert!(err.contains("ms ahead of the voice"), "{err}");
-        assert!(
-            !err.contains("nod listen:"),
-            "refused before starting: {err}"
-        );
-    }
 }
 
 #[test]

@@ -10,7 +10,7 @@ use crate::features::prosody::SpeechGate;
 use crate::features::{FEATURE_DIM, FeatureStream, FrontEnd};
 use crate::hmm::stream::{DEFAULT_LAG_FRAMES, StreamDecoder};
 use crate::model::neck::Neck;
-use crate::model::{Model, Predictor};
+use crate::model::{Model, Predictor, accent};
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
@@ -120,7 +120,7 @@ pub enum LiveError {
     /// The model reads the voice ahead of each frame: files only.
     #[error(
         "the model {what}, for files only: live audio takes a model trained without \
-         --pitch-advance-ms and --pitch-taps (the bundled live model)"
+         --pitch-advance-ms, --pitch-taps and --accents (the bundled live model)"
     )]
     FilesOnly {
         /// What the model does, in words.
@@ -129,8 +129,9 @@ pub enum LiveError {
 }
 
 /// Whether `model` can run on live audio: a model that plays its pitch ahead of the voice
-/// ([`crate::model::advance`]) or reads it through taps ([`crate::model::taps`]) cannot, and
-/// is refused rather than played without them.
+/// ([`crate::model::advance`]), reads it through taps ([`crate::model::taps`]) or places beats
+/// on the accents it finds ahead ([`crate::model::accent`]) cannot, and is refused rather than
+/// played without them.
 pub fn check_model(model: &Predictor) -> Result<(), LiveError> {
     let Predictor::Network(m) = model else {
         return Ok(());
@@ -142,7 +143,13 @@ pub fn check_model(model: &Predictor) -> Result<(), LiveError> {
             t.lookahead_frames() * 10
         ),
         (None, ms) if ms > 0 => format!("plays its pitch {ms} ms ahead of the voice"),
-        (None, _) => return Ok(()),
+        (None, _) => match &m.accent {
+            Some(a) => format!(
+                "places beats on accents it finds up to {} ms ahead of the voice",
+                accent::lookahead_ms(a)
+            ),
+            None => return Ok(()),
+        },
     };
     Err(LiveError::FilesOnly { what })
 }

@@ -28,6 +28,34 @@ pub fn nod(args: &[&str]) -> Output {
         .expect("nod runs")
 }
 
+/// A path as the `&str` an argument list takes.
+pub fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// Runs `nod` with `args`, which must succeed; its standard output.
+pub fn run_ok(args: &[&str]) -> String {
+    let out = nod(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("utf-8")
+}
+
+/// Runs `nod` with `args`, which must fail cleanly (exit code 1); its standard error.
+pub fn run_err(args: &[&str]) -> String {
+    let out = nod(args);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{args:?} should fail cleanly: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 /// A WAV file's bytes with a hand-written header, so that tests can declare anything
 /// (zero channels, more data than present, …). `format` 1 = PCM, 3 = IEEE float.
 pub fn wav_bytes(

@@ -13,6 +13,7 @@ use nod::hmm::file::HmmModel;
 use nod::hmm::system::observations;
 use nod::labels::Scheme;
 use nod::model::Model;
+use nod::model::accent::AccentConfig;
 use nod::model::neck::NeckConfig;
 use nod::model::train::{Mode, TrainConfig, ridge_blocks, train};
 use nod::model::{taps, texture};
@@ -103,9 +104,10 @@ pub struct Args {
     /// No neck: the readout's output as it is (prosody front ends).
     #[arg(long)]
     no_neck: bool,
-    /// A pause texture in the neck at this corner frequency, Hz (1 was chosen on half of the
-    /// corpus's speakers), its amplitude fitted on the training clips: the head keeps moving in
-    /// the gaps of talk as real heads do, at some cost in following the speech (README).
+    /// A pause texture (yaw and roll) in the neck at this corner frequency, Hz (1 was chosen on
+    /// half of the corpus's speakers), its amplitude fitted on the training clips: the head keeps
+    /// moving in the gaps of talk as real heads do, at some cost in following the speech
+    /// (README).
     #[arg(long, conflicts_with = "no_neck")]
     texture_hz: Option<f32>,
     /// The stillness in pauses the texture is fitted to, as a share of the training heads'
@@ -131,6 +133,20 @@ pub struct Args {
         requires = "linear"
     )]
     pitch_taps: Option<Vec<i32>>,
+    /// Give stressed syllables a beat: the head's motion eases to a stop on the voice's
+    /// strongest energy rises, with a small nod (README "Accents"; the bundled file model's
+    /// settings, chosen on half of the corpus's speakers). Prosody and blend front ends; for
+    /// files only: `nod listen` refuses a model with accents.
+    #[arg(long)]
+    accents: bool,
+    /// The accents' nod, degrees (default 2; 0: the ease to a stop alone).
+    #[arg(
+        long,
+        value_name = "DEG",
+        requires = "accents",
+        allow_hyphen_values = true
+    )]
+    accent_nod_deg: Option<f32>,
 }
 
 /// The neck the arguments ask for: the default on a prosody front end, none on the paper's
@@ -196,6 +212,20 @@ pub fn run(args: &Args) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("--pitch-advance-ms: {e}"))?;
     if let Some(frames) = &args.pitch_taps {
         taps::check_frames(frames).map_err(|e| anyhow::anyhow!("--pitch-taps: {e}"))?;
+    }
+    let accent = args.accents.then(|| AccentConfig {
+        nod_deg: args.accent_nod_deg.unwrap_or(AccentConfig::DEFAULT.nod_deg),
+        ..AccentConfig::DEFAULT
+    });
+    if let Some(a) = &accent {
+        a.check()
+            .map_err(|e| anyhow::anyhow!("--accent-nod-deg: {e}"))?;
+        if !features.front_end.has_bank() {
+            bail!(
+                "--accents: the paper's features have no energy rises to find accents by; use \
+                 --features prosody or blend"
+            );
+        }
     }
     let (corpus, opts) = load(args, features)?;
     let clips = training_clips(args, &corpus);
@@ -271,6 +301,8 @@ pub fn run(args: &Args) -> Result<()> {
         }
         None => model,
     };
+    // After the texture, as `examples/beat_search` chose them.
+    let model = model.with_accent(accent).map_err(anyhow::Error::msg)?;
     model.save(&args.output)?;
     eprintln!(
         "nod: trained on {} clips ({} for validation), {} epochs (kept epoch {}), {:.1} s → {}",
@@ -313,6 +345,7 @@ fn network_only_flags(args: &Args) -> Vec<&'static str> {
         (args.texture_hz.is_some(), "--texture-hz"),
         (args.pitch_advance_ms.is_some(), "--pitch-advance-ms"),
         (args.pitch_taps.is_some(), "--pitch-taps"),
+        (args.accents, "--accents"),
     ];
     given.iter().filter(|g| g.0).map(|g| g.1).collect()
 }

@@ -61,6 +61,9 @@ pub struct EvalConfig {
     /// The taps of the `linear-taps` rows' pitch readout, frames, and the pitch advance after
     /// their neck, milliseconds ([`crate::model::taps`]); `None`: no such rows.
     pub pitch_taps: Option<(Vec<i32>, u32)>,
+    /// The accents of the `linear-accent` row, added to the last tapped row
+    /// ([`crate::model::accent`]); `None`, or no taps: no such row.
+    pub accent: Option<crate::model::accent::AccentConfig>,
 }
 
 impl EvalConfig {
@@ -80,6 +83,7 @@ impl EvalConfig {
                 crate::model::taps::DEFAULT_FRAMES.to_vec(),
                 crate::model::taps::DEFAULT_ADVANCE_MS,
             )),
+            accent: Some(crate::model::accent::AccentConfig::DEFAULT),
         }
     }
 

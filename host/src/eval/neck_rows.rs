@@ -1,9 +1,10 @@
 //! The rows of `nod eval` built on a fold's linear readout and its neck: `linear-neck` (the
 //! neck alone), `linear-texture` (a pause texture in it), `linear-advance` (the pitch played
 //! ahead, [`crate::model::advance`]), `linear-taps` (the pitch read through feature taps,
-//! [`crate::model::taps`], and advanced) and `linear-taps-texture` (that with the texture: the
-//! bundled file model's recipe). Each is what `nod train --linear` with those flags writes on
-//! the fold's training clips: the texture is fitted to the motion it is added to.
+//! [`crate::model::taps`], and advanced), `linear-taps-texture` (that with the texture) and
+//! `linear-accent` (the last with beats on accents, [`crate::model::accent`]: the bundled file
+//! model's recipe). Each is what `nod train --linear` with those flags writes on the fold's
+//! training clips: the texture is fitted to the motion it is added to, before the accents.
 
 use super::{EvalConfig, EvalError};
 use crate::corpus::Clip;
@@ -19,6 +20,7 @@ pub fn names(cfg: &EvalConfig) -> Vec<&'static str> {
     if cfg.pitch_taps.is_some() {
         names.push("linear-taps");
         names.extend(texture.then_some("linear-taps-texture"));
+        names.extend(cfg.accent.map(|_| "linear-accent"));
     }
     names
 }
@@ -70,8 +72,12 @@ pub fn models(
         let m = checked(neck.clone().with_pitch_advance(*ms))?;
         let m = checked(m.with_pitch_taps(Some(t)))?;
         let both = textured(&m);
+        let last = both.clone().unwrap_or_else(|| m.clone());
         rows.push(("linear-taps", m));
         rows.extend(both.map(|m| ("linear-taps-texture", m)));
+        if cfg.accent.is_some() {
+            rows.push(("linear-accent", checked(last.with_accent(cfg.accent))?));
+        }
     }
     Ok(rows)
 }

@@ -6,6 +6,7 @@
 //! damaged file is caught whichever field was touched. Loading checks every field (shapes,
 //! finiteness, ranges, with checked arithmetic) before a model is used.
 
+use super::accent::{self, AccentConfig};
 use super::advance;
 use super::envelope::{ModelError, parse_envelope, read_text, verify_checksum, with_checksum};
 use super::mlp::{Mlp, Shape};
@@ -107,6 +108,9 @@ struct FileV2 {
     /// Absent in files without one, so their checksums still hold.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pitch_taps: Option<PitchTaps>,
+    /// Absent in files without accents, so their checksums still hold.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    accent: Option<AccentConfig>,
 }
 
 fn is_zero(ms: &u32) -> bool {
@@ -134,6 +138,8 @@ pub struct Model {
     /// The pitch readout over feature taps that replaces the network's pitch
     /// ([`super::taps`]; files only).
     pub pitch_taps: Option<PitchTaps>,
+    /// The beats it gives stressed syllables ([`super::accent`]; files only).
+    pub accent: Option<AccentConfig>,
 }
 
 /// The first of `values` outside `range` (or not finite), with its index.
@@ -172,6 +178,7 @@ impl Model {
             neck: None,
             pitch_advance_ms: 0,
             pitch_taps: None,
+            accent: None,
         }
     }
 
@@ -204,6 +211,24 @@ impl Model {
             t.check()?;
         }
         self.pitch_taps = taps;
+        Ok(self)
+    }
+
+    /// The model with `accent`'s beats on stressed syllables ([`super::accent`]; the bank's
+    /// energy rises mark them, so a model on the paper's features cannot have them), or why it
+    /// cannot be.
+    pub fn with_accent(mut self, accent: Option<AccentConfig>) -> Result<Self, String> {
+        if let Some(a) = &accent {
+            a.check()?;
+            if !self.features.front_end.has_bank() {
+                return Err(
+                    "accents need the prosody or blend front end (its energy rises \
+                            mark them)"
+                        .into(),
+                );
+            }
+        }
+        self.accent = accent;
         Ok(self)
     }
 
@@ -254,7 +279,7 @@ impl Model {
 
     /// The output stage of [`Model::predict_smoothed`] on the network's output `raw`, with
     /// `neck` in place of the model's own (the pause texture's fit tries necks on one
-    /// prediction), the pitch advance last.
+    /// prediction), then the pitch advance and the accents.
     pub(crate) fn smooth(
         &self,
         raw: &[Angles],
@@ -269,6 +294,9 @@ impl Model {
             (FrontEnd::Prosody | FrontEnd::Blend, None) => raw.to_vec(),
         };
         advance::apply(&mut out, self.pitch_advance_ms);
+        if let Some(a) = &self.accent {
+            accent::apply(a, &mut out, features);
+        }
         out
     }
 
@@ -305,6 +333,7 @@ impl Model {
             neck: self.neck,
             pitch_advance_ms: self.pitch_advance_ms,
             pitch_taps: self.pitch_taps.clone(),
+            accent: self.accent,
         };
         let text = with_checksum(&file).map_err(|e| io(std::io::Error::other(e)))?;
         crate::files::AtomicFile::write_whole(path, text.as_bytes()).map_err(|e| io(e.error))?;
@@ -421,6 +450,14 @@ impl Model {
         if let Some(t) = &file.pitch_taps {
             t.check().map_err(|e| invalid(format!("pitch_taps: {e}")))?;
         }
+        if let Some(a) = &file.accent {
+            a.check().map_err(|e| invalid(format!("accent: {e}")))?;
+            if !file.features.front_end.has_bank() {
+                return Err(invalid(
+                    "accents need the prosody or blend front end".into(),
+                ));
+            }
+        }
         Ok(Self {
             features: file.features,
             normalisation: file.normalisation,
@@ -430,6 +467,7 @@ impl Model {
             neck: file.neck,
             pitch_advance_ms: file.pitch_advance_ms,
             pitch_taps: file.pitch_taps,
+            accent: file.accent,
         })
     }
 }
@@ -548,12 +586,19 @@ mod tests {
             serde_json::from_str(include_str!("../../../assets/model/nod-default.json"))
                 .expect("json");
         let m = Model::from_json(&default.to_string(), Path::new("d.json")).expect("loads");
-        // The bundled models: the default neck with a 1 Hz pause texture; the file model reads
-        // its pitch through taps and plays it ahead, the live one can do neither.
+        // The bundled models: the default neck with a 1 Hz pause texture on yaw and roll; the
+        // file model reads its pitch through taps, plays it ahead and gives accents their
+        // beats, the live one can do none of it.
         let taps = crate::model::taps::DEFAULT_FRAMES.to_vec();
-        for (bundled, advance_ms, frames) in [
-            (&m, crate::model::taps::DEFAULT_ADVANCE_MS, Some(taps)),
-            (&Bundled::Live.model().expect("live"), 0, None),
+        let accent = Some(AccentConfig::DEFAULT);
+        for (bundled, advance_ms, frames, accent) in [
+            (
+                &m,
+                crate::model::taps::DEFAULT_ADVANCE_MS,
+                Some(taps),
+                accent,
+            ),
+            (&Bundled::Live.model().expect("live"), 0, None, None),
         ] {
             let neck = bundled.neck.expect("a neck");
             assert_eq!(
@@ -569,6 +614,8 @@ mod tests {
                 bundled.pitch_taps.as_ref().map(|t| t.frames.clone()),
                 frames
             );
+            assert_eq!(bundled.accent, accent);
+            assert_eq!(neck.texture.map(|t| t.deg[0]), Some(0.0), "a still pitch");
         }
         let dir = tempfile::tempdir().expect("tmp");
         let path = dir.path().join("again.json");

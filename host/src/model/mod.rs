@@ -1,6 +1,7 @@
 //! The model stage: the paper's 42-80-3 back-propagation network, its training (scaled
 //! conjugate gradient), model files, and prediction.
 
+pub mod accent;
 pub mod advance;
 pub mod bundled;
 pub mod envelope;

@@ -37,6 +37,10 @@ pub const DEFAULT_HZ: f32 = 1.0;
 /// weakest share tried whose tuning-half stillness is within 25 % of the real (README "The
 /// pause texture").
 pub const DEFAULT_OF_REAL: f64 = 0.8;
+/// The axis [`fit`] leaves still: the pitch is the readout's best-following axis (its nods), and
+/// random pitch in the gaps of talk cost it correlation with the real pitch on the tuning half
+/// of `examples/beat_search` (README "The pause texture"); turns and tilts carry the texture.
+const PITCH: usize = 0;
 /// Largest amplitude [`fit`] tries, in units of the training motion's standard deviation.
 pub const MAX_SHARE: f32 = 2.0;
 
@@ -121,8 +125,8 @@ pub struct Fitted {
     pub real_ratio: f64,
 }
 
-/// The texture at which `model`'s neck moves in its training clips' pauses, relative to its
-/// speech, `of_real` times as much as the real heads do there (mean stillness ratio over
+/// The texture (on yaw and roll) at which `model`'s neck moves in its training clips' pauses,
+/// relative to its speech, `of_real` times as much as the real heads do there (mean stillness ratio over
 /// `clips`; 1: as much), at most [`MAX_SHARE`] times the training motion's standard deviation;
 /// `None` when the model has no neck, or already moves as much without one.
 pub fn fit(model: &Model, clips: &[&Clip], hz: f32, of_real: f64) -> Option<Fitted> {
@@ -134,7 +138,10 @@ pub fn fit(model: &Model, clips: &[&Clip], hz: f32, of_real: f64) -> Option<Fitt
     let at = |share: f32| -> Option<Fitted> {
         let texture = TextureConfig {
             hz,
-            deg: std::array::from_fn(|k| (share * std[k]).min(MAX_DEG)),
+            deg: std::array::from_fn(|k| match k {
+                PITCH => 0.0,
+                _ => (share * std[k]).min(MAX_DEG),
+            }),
         };
         let cfg = NeckConfig {
             texture: (share > 0.0).then_some(texture),
@@ -248,8 +255,8 @@ mod tests {
         let f = fit(&m, &refs, 1.0, 1.0).expect("a texture");
         let t = f.texture;
         assert!(
-            t.deg.iter().all(|&d| d > 0.0) && t.deg[0] > t.deg[2],
-            "{t:?}"
+            t.deg[0] == 0.0 && t.deg[1] > t.deg[2] && t.deg[2] > 0.0,
+            "yaw and roll as the heads sway, no pitch: {t:?}"
         );
         let textured = m.clone().with_texture(Some(t));
         let got = ratio(&textured, &refs);
