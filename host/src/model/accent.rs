@@ -99,6 +99,18 @@ impl AccentConfig {
         Ok(())
     }
 
+    /// Why these settings cannot be a model's on `front_end`, if they cannot: out of range, or
+    /// a front end without the bank's energy rises to mark accents by.
+    pub fn check_on(&self, front_end: crate::features::FrontEnd) -> Result<(), String> {
+        self.check()?;
+        if !front_end.has_bank() {
+            return Err(
+                "accents need the prosody or blend front end (its energy rises mark them)".into(),
+            );
+        }
+        Ok(())
+    }
+
     fn hold_frames(&self) -> usize {
         (self.hold_ms / 10) as usize
     }
@@ -272,9 +284,21 @@ mod tests {
         wild[CHECKSUM_KEY] = content_checksum(&wild).into();
         let e = load(&wild).expect_err("out of range").to_string();
         assert!(e.contains("accent: accent hold 500 ms"), "{e}");
-        // The paper's features have no energy rises to find accents by.
+        // The paper's features have no energy rises to find accents by: refused when asked
+        // for, and in a file that claims them.
         let paper = crate::model::Bundled::Paper.model().expect("paper");
-        assert!(paper.with_accent(Some(AccentConfig::DEFAULT)).is_err());
+        let e = (paper.clone().with_accent(Some(AccentConfig::DEFAULT))).expect_err("paper");
+        assert!(e.contains("prosody or blend front end"), "{e}");
+        paper.save(&path).expect("save");
+        let mut claimed: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).expect("read")).expect("json");
+        claimed["accent"] = value["accent"].clone();
+        claimed[CHECKSUM_KEY] = content_checksum(&claimed).into();
+        let e = load(&claimed).expect_err("paper").to_string();
+        assert!(
+            e.contains("accent: accents need the prosody or blend front end"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -214,19 +214,11 @@ impl Model {
         Ok(self)
     }
 
-    /// The model with `accent`'s beats on stressed syllables ([`super::accent`]; the bank's
-    /// energy rises mark them, so a model on the paper's features cannot have them), or why it
-    /// cannot be.
+    /// The model with `accent`'s beats on stressed syllables ([`super::accent`]; a model on
+    /// the paper's features cannot have them), or why it cannot be.
     pub fn with_accent(mut self, accent: Option<AccentConfig>) -> Result<Self, String> {
         if let Some(a) = &accent {
-            a.check()?;
-            if !self.features.front_end.has_bank() {
-                return Err(
-                    "accents need the prosody or blend front end (its energy rises \
-                            mark them)"
-                        .into(),
-                );
-            }
+            a.check_on(self.features.front_end)?;
         }
         self.accent = accent;
         Ok(self)
@@ -451,12 +443,7 @@ impl Model {
             t.check().map_err(|e| invalid(format!("pitch_taps: {e}")))?;
         }
         if let Some(a) = &file.accent {
-            a.check().map_err(|e| invalid(format!("accent: {e}")))?;
-            if !file.features.front_end.has_bank() {
-                return Err(invalid(
-                    "accents need the prosody or blend front end".into(),
-                ));
-            }
+            (a.check_on(file.features.front_end)).map_err(|e| invalid(format!("accent: {e}")))?;
         }
         Ok(Self {
             features: file.features,
