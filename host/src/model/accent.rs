@@ -13,14 +13,14 @@
 //!    before the syllable's onset as an onset detector marks it, and the stress is on the
 //!    vowel that follows);
 //! 3. **hold**: around each beat, within ±`hold_ms`, the motion is drawn towards its pose at
-//!    the accent with the weight `w(u) = (1 + cos(π u / hold))/2`: its speed falls to zero at
-//!    the accent and it catches up after, so it keeps its course and its amplitude;
+//!    the beat with the weight `w(u) = (1 + cos(π u / hold))/2`: its speed falls to zero at
+//!    the beat and it catches up after, so it keeps its course and its amplitude;
 //! 4. **nod** (optional): `nod_deg · w(u)` added to the pitch, a small nod whose turning point
 //!    is the beat.
 //!
-//! Detection reads `hold_ms` ahead of the frame it changes (the hold starts before the accent
-//! it leads into), so an accented model is for files: live audio refuses it
-//! ([`crate::live::check_model`]).
+//! The stage reads up to [`lookahead_ms`] ahead of a frame it changes (the ±400 ms that decide
+//! an accent, and the hold that leads into its beat), so an accented model is for files: live
+//! audio refuses it ([`crate::live::check_model`]).
 
 use crate::corpus::Angles;
 use crate::features::FEATURE_DIM;
