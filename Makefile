@@ -15,11 +15,9 @@ export PYO3_PYTHON := $(CURDIR)/.venv/bin/python
 run: setup
 	$(CARGO) run --release --quiet --features sim -- speak $(SAMPLE) --no-audio --render target/nod-speak.mp4
 
-## Every test: formatting, lints, no_std build, the firmware, unit, property and integration
-## tests, Python, the robot build, fuzzing. The workspace builds with the simulated head (cargo
-## feature `sim`). The robot build comes after Python, whose build resolves nod's dependencies
-## as a robot build does, so it compiles little again (scripts/check_robot_build).
-test: setup lint firmware unit python robot-build fuzz
+## Every test: formatting, lints, no_std build, the robot build, unit, property and integration
+## tests. The workspace builds with the simulated head (cargo feature `sim`).
+test: setup lint robot-build firmware unit python fuzz
 
 setup:
 	@scripts/setup
@@ -32,8 +30,8 @@ lint:
 	# they are no_std.
 	$(CARGO) build -p nod-core -p nod-bridge --release --target thumbv7em-none-eabihf
 
-## The binary a robot gets from `cargo install --path host` (its features): no simulator, no
-## path into the checkout, runs from anywhere.
+## The binary a robot gets from `cargo install --path host` (its features; built unoptimised
+## here): no simulator, no path into the checkout, runs from anywhere.
 robot-build:
 	scripts/check_robot_build
 
