@@ -15,7 +15,7 @@
 //! pitch r, kept only if the report half agrees.
 
 use nod::corpus::Clip;
-use nod::eval::metrics::{Scores, average, score};
+use nod::eval::metrics::average;
 use nod::features::FeatureConfig;
 use nod::model::train::{RIDGE_LAMBDA, ridge_blocks};
 use nod::model::{Model, taps, texture};
@@ -44,23 +44,11 @@ fn recipe(clips: &[&Clip], base: &Model, frames: Option<&[i32]>) -> Model {
 fn main() {
     let features = FeatureConfig::blend_live();
     let corpus = search::load("live_search", features.clone());
-    // scores[taps][half]
-    let mut scores = vec![<[Vec<Scores>; 2]>::default(); TAPS.len()];
-    for (i, who) in search::speakers(&corpus).iter().enumerate() {
-        let train_clips: Vec<&Clip> = corpus.clips.iter().filter(|c| c.speaker != *who).collect();
-        let base = search::default_recipe(&train_clips, &features);
-        let models: Vec<Model> = (TAPS.iter())
-            .map(|frames| recipe(&train_clips, &base, *frames))
-            .collect();
-        for clip in corpus.clips.iter().filter(|c| c.speaker == *who) {
-            let r = search::reference(clip);
-            for (s, m) in scores.iter_mut().zip(&models) {
-                s[i % 2].push(score(&m.predict_smoothed(&clip.features), &r, 1));
-            }
-        }
-        eprint!(".");
-    }
-    eprintln!();
+    let scores = search::leave_one_speaker_out(&corpus, &features, &|clips, base| {
+        (TAPS.iter())
+            .map(|frames| recipe(clips, base, *frames))
+            .collect()
+    });
     let name = |t: usize| TAPS[t].map_or("no taps".into(), |f| format!("taps {f:?}"));
     let pitch_r = |t: usize, half: usize| average(&scores[t][half]).r[0].unwrap_or(f64::MIN);
     let best = |half: usize| {

@@ -39,33 +39,6 @@ const ADVANCES_MS: [u32; 5] = [0, 150, 250, 350, 500];
 /// Texture stillness targets tried, shares of the training heads' (0: no texture).
 const SHARES: [f64; 6] = [0.0, 0.6, 0.7, 0.8, 0.9, 1.0];
 
-/// Per fold, for every speaker's clips, `variants(train clips, base recipe)`'s models scored;
-/// returns scores[variant][half].
-fn leave_one_speaker_out(
-    corpus: &nod::corpus::Corpus,
-    features: &FeatureConfig,
-    variants: &dyn Fn(&[&Clip], &Model) -> Vec<Model>,
-) -> Vec<[Vec<Scores>; 2]> {
-    let mut scores: Vec<[Vec<Scores>; 2]> = Vec::new();
-    for (i, who) in search::speakers(corpus).iter().enumerate() {
-        let train_clips: Vec<&Clip> = corpus.clips.iter().filter(|c| c.speaker != *who).collect();
-        let models = variants(
-            &train_clips,
-            &search::default_recipe(&train_clips, features),
-        );
-        scores.resize_with(models.len(), Default::default);
-        for clip in corpus.clips.iter().filter(|c| c.speaker == *who) {
-            let r = search::reference(clip);
-            for (s, m) in scores.iter_mut().zip(&models) {
-                s[i % 2].push(score(&m.predict_smoothed(&clip.features), &r, 1));
-            }
-        }
-        eprint!(".");
-    }
-    eprintln!();
-    scores
-}
-
 /// `base` with its pitch read through `frames` fitted on `clips`, once per advance of `ms`.
 fn tapped(base: &Model, clips: &[&Clip], frames: Option<&[i32]>, ms: &[u32]) -> Vec<Model> {
     let blocks = ridge_blocks(base.features.front_end, RIDGE_LAMBDA);
@@ -93,7 +66,7 @@ fn main() {
         Some(f) => format!("{f:?} +{ms} ms"),
     };
     // In grid order: every advance of a tap set after each other.
-    let step1 = leave_one_speaker_out(&corpus, &features, &|clips, base| {
+    let step1 = search::leave_one_speaker_out(&corpus, &features, &|clips, base| {
         (TAPS.iter())
             .flat_map(|&t| tapped(base, clips, t, &ADVANCES_MS))
             .collect()
@@ -103,7 +76,7 @@ fn main() {
         .max_by(|&a, &b| pitch_r(&step1[a][0]).total_cmp(&pitch_r(&step1[b][0])))
         .expect("a grid");
     let (frames, ms) = grid[best];
-    let step2 = leave_one_speaker_out(&corpus, &features, &|clips, base| {
+    let step2 = search::leave_one_speaker_out(&corpus, &features, &|clips, base| {
         let m = tapped(base, clips, frames, &[ms]).remove(0);
         SHARES
             .iter()

@@ -2,7 +2,7 @@
 //! that splits them into halves, and one line of scores.
 
 use nod::corpus::{self, Clip, Corpus, LoadOptions};
-use nod::eval::metrics::{Reference, Scores, average, standard_error};
+use nod::eval::metrics::{Reference, Scores, average, score, standard_error};
 use nod::features::FeatureConfig;
 use nod::model::Model;
 use nod::model::neck::NeckConfig;
@@ -80,4 +80,29 @@ pub fn line(name: &str, s: &[Scores]) -> String {
         f(m.hellinger_accel),
         f(m.stillness_ratio)
     )
+}
+
+/// Per fold, for every speaker's clips, `variants(train clips, base recipe)`'s models scored;
+/// returns scores[variant][half].
+#[allow(dead_code)] // not every search compares variants fold by fold
+pub fn leave_one_speaker_out(
+    corpus: &Corpus,
+    features: &FeatureConfig,
+    variants: &dyn Fn(&[&Clip], &Model) -> Vec<Model>,
+) -> Vec<[Vec<Scores>; 2]> {
+    let mut scores: Vec<[Vec<Scores>; 2]> = Vec::new();
+    for (i, who) in speakers(corpus).iter().enumerate() {
+        let train_clips: Vec<&Clip> = corpus.clips.iter().filter(|c| c.speaker != *who).collect();
+        let models = variants(&train_clips, &default_recipe(&train_clips, features));
+        scores.resize_with(models.len(), Default::default);
+        for clip in corpus.clips.iter().filter(|c| c.speaker == *who) {
+            let r = reference(clip);
+            for (s, m) in scores.iter_mut().zip(&models) {
+                s[i % 2].push(score(&m.predict_smoothed(&clip.features), &r, 1));
+            }
+        }
+        eprint!(".");
+    }
+    eprintln!();
+    scores
 }
