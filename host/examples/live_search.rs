@@ -63,8 +63,7 @@ fn main() {
         }
     }
     println!(
-        "
-highest pitch r on the tuning half: {}; on the report half: {}",
+        "\nhighest pitch r on the tuning half: {}; on the report half: {}",
         name(best(0)),
         name(best(1))
     );
