@@ -299,8 +299,10 @@ fn corrupted_link_bytes_are_dropped_and_counted_and_no_goal_leaves_the_limits() 
 #[test]
 fn a_servo_that_vanishes_is_the_same_clear_fault_as_on_the_direct_path() {
     // Mid-motion (the chain is up within ~1 s of simulated time, the speech lasts 4 s), and
-    // before the start.
-    for vanish in ["vanish=3@3.0", "vanish=3@0.2"] {
+    // from the start: at 0 s, not "early", since how soon nod gets moving after the chain is
+    // up is the machine's speed (a run that was quick at it moved for 0.24 s before a servo
+    // that vanished at 0.2 s was missed).
+    for vanish in ["vanish=3@3.0", "vanish=3@0"] {
         let chain = Chain::start(&[vanish]);
         let o = chain.nod(&["speak", "--no-audio"]);
         assert!(!o.status.success());
@@ -310,8 +312,8 @@ fn a_servo_that_vanishes_is_the_same_clear_fault_as_on_the_direct_path() {
                 && said.contains("the other joints eased to neutral"),
             "{vanish}: {said}"
         );
-        let moved = said.contains("0 setpoints");
-        assert_eq!(moved, vanish.ends_with("@0.2"), "{vanish}: {said}");
+        let still = said.contains(" s, 0 setpoints");
+        assert_eq!(still, vanish.ends_with("@0"), "{vanish}: {said}");
         drop(chain.stop());
     }
     // The direct path says the same.
