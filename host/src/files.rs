@@ -1,6 +1,7 @@
 //! Files written whole or not at all: a temporary file beside the target, renamed into place
 //! only once everything was written, with the permissions an ordinary file gets under the
-//! user's umask (tempfile's own default, 0600, would hide a model or a CSV from the group).
+//! user's umask (tempfile's own default, 0600, would hide a model or a CSV from the group) —
+//! or, replacing a file, that file's own (a robot.toml made 0600 stays 0600).
 //!
 //! A target that exists and is not a regular file (`/dev/null`, a FIFO, a terminal) is written
 //! to directly: renaming a file over it would replace the device node itself (as root, `-o
@@ -77,6 +78,13 @@ impl AtomicFile {
             path: dir.to_path_buf(),
             error,
         })?;
+        if let Ok(m) = std::fs::metadata(path)
+            && m.is_file()
+        {
+            tmp.as_file()
+                .set_permissions(m.permissions())
+                .map_err(failed)?;
+        }
         Ok(Self {
             writer: Sink::Temporary(BufWriter::with_capacity(1 << 16, tmp)),
             target: path.to_path_buf(),
@@ -197,5 +205,20 @@ mod tests {
             .map(|e| e.expect("entry").file_name())
             .collect();
         assert_eq!(names.len(), 2, "{names:?}");
+    }
+
+    #[test]
+    fn a_replaced_file_keeps_its_mode() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("robot.toml");
+        for mode in [0o600, 0o640, 0o444] {
+            std::fs::write(&path, "old").expect("write");
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode)).expect("chmod");
+            AtomicFile::write_whole(&path, b"new").expect("replace");
+            let now = std::fs::metadata(&path).expect("meta").permissions().mode() & 0o777;
+            assert_eq!(now, mode, "{mode:o}");
+            assert_eq!(std::fs::read_to_string(&path).expect("read"), "new");
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).expect("chmod");
+        }
     }
 }

@@ -22,6 +22,7 @@ pub mod robot;
 pub mod simulated;
 pub mod study;
 pub mod tune;
+pub mod web;
 
 /// In this crate's unit tests, allocation inside `assert_no_alloc` scopes panics: the audio
 /// callbacks are checked to allocate nothing.

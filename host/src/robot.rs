@@ -20,6 +20,13 @@ pub const DEFAULT_TOML: &str = include_str!("robot.default.toml");
 /// The file commands read when no `--robot` is given (in the working directory).
 pub const DEFAULT_PATH: &str = "robot.toml";
 
+/// The range each joint (pitch, yaw, roll) of the built-in head can physically reach, degrees:
+/// a robot.toml's `hard_min_deg`/`hard_max_deg` when it gives none. The simulated head's
+/// joints stop at its MJCF's ranges (±0.8, ±1.75, ±0.6 rad: ±45.8°, ±100.3°, ±34.4°), just
+/// outside these (a test reads them from `sim/head.xml`).
+pub const BUILT_IN_HARD_RANGE_DEG: [(f32, f32); 3] =
+    [(-45.0, 45.0), (-100.0, 100.0), (-34.0, 34.0)];
+
 /// Baud rates the X series supports (register 8 values 0–7).
 pub const BAUD_RATES: [u32; 8] = [
     9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000,
@@ -112,6 +119,8 @@ struct JointFile {
     max_deg: f32,
     #[serde(default)]
     load_margin_deg: f32,
+    hard_min_deg: Option<f32>,
+    hard_max_deg: Option<f32>,
     max_velocity_deg_s: f32,
     max_acceleration_deg_s2: f32,
 }
@@ -157,6 +166,9 @@ pub struct Robot {
     /// `robot.toml`'s angle limits per joint (pitch, yaw, roll), where the joint itself must
     /// stay: a head sagging under load may go past what was commanded, never past these.
     pub limits: [(Degrees, Degrees); 3],
+    /// What the mechanism allows per joint (`hard_min_deg`, `hard_max_deg`): every limit lies
+    /// inside it. Changed only by editing robot.toml by hand, never by `nod tune`'s page.
+    pub hard: [(Degrees, Degrees); 3],
 }
 
 /// Why a robot configuration was refused.
@@ -261,6 +273,11 @@ impl Robot {
             joint("yaw", &f.joints.yaw)?,
             joint("roll", &f.joints.roll)?,
         ];
+        let files = [&f.joints.pitch, &f.joints.yaw, &f.joints.roll];
+        let mut hard = [(Degrees(0.0), Degrees(0.0)); 3];
+        for (k, (axis, file)) in Axis::ALL.iter().zip(files).enumerate() {
+            hard[k] = hard_range(axis.name(), file, BUILT_IN_HARD_RANGE_DEG[k]).map_err(range)?;
+        }
         let axes = |p: &PerAxis| [p.pitch, p.yaw, p.roll];
         let mut cfg = shaper::Config {
             joints,
@@ -279,7 +296,6 @@ impl Robot {
         };
         cfg.validate().map_err(|e| range(e.to_string()))?;
         // Then each joint is commanded its load margin inside the limits just checked.
-        let files = [&f.joints.pitch, &f.joints.yaw, &f.joints.roll];
         for ((axis, j), file) in Axis::ALL.iter().zip(&mut cfg.joints).zip(files) {
             let margin = file.load_margin_deg;
             if !(0.0..=10.0).contains(&margin) || j.max.0 - j.min.0 - 2.0 * margin < 0.5 {
@@ -337,8 +353,35 @@ impl Robot {
                 limits(&f.joints.yaw),
                 limits(&f.joints.roll),
             ],
+            hard,
         })
     }
+}
+
+/// A joint's hard range (the file's, else `built_in`), checked, with its limits inside it.
+fn hard_range(
+    axis: &str,
+    j: &JointFile,
+    built_in: (f32, f32),
+) -> Result<(Degrees, Degrees), String> {
+    let lo = j.hard_min_deg.unwrap_or(built_in.0);
+    let hi = j.hard_max_deg.unwrap_or(built_in.1);
+    if !(lo.is_finite() && hi.is_finite() && -180.0 <= lo && lo < hi && hi <= 180.0) {
+        return Err(format!(
+            "joints.{axis}.hard_min_deg..hard_max_deg = {lo}..{hi} is not a range within \
+             -180..=180"
+        ));
+    }
+    for (key, v) in [("min_deg", j.min_deg), ("max_deg", j.max_deg)] {
+        if !(lo..=hi).contains(&v) {
+            return Err(format!(
+                "joints.{axis}.{key} = {v} is outside the joint's hard range {lo}..={hi} \
+                 (joints.{axis}.hard_min_deg/hard_max_deg: what the frame allows; widen it \
+                 only by editing robot.toml by hand)"
+            ));
+        }
+    }
+    Ok((Degrees(lo), Degrees(hi)))
 }
 
 #[cfg(test)]
@@ -413,6 +456,22 @@ mod tests {
                 ("load_margin_deg = 1.5", "load_margin_deg = -1.0"),
                 "joints.pitch.load_margin_deg = -1 is outside 0..=10",
             ),
+            (
+                ("max_deg = 25.0", "max_deg = 46.0"),
+                "joints.pitch.max_deg = 46 is outside the joint's hard range -45..=45",
+            ),
+            (
+                ("min_deg = -60.0", "min_deg = -179.0"),
+                "joints.yaw.min_deg = -179 is outside the joint's hard range -100..=100",
+            ),
+            (
+                ("hard_max_deg = 45.0", "hard_max_deg = 20.0"),
+                "joints.pitch.max_deg = 25 is outside the joint's hard range -45..=20",
+            ),
+            (
+                ("hard_min_deg = -45.0", "hard_min_deg = 50.0"),
+                "joints.pitch.hard_min_deg..hard_max_deg = 50..45 is not a range",
+            ),
         ];
         // A margin that leaves no commanded range.
         let narrow = DEFAULT_TOML
@@ -431,5 +490,45 @@ mod tests {
                 "{needle}: {e}"
             );
         }
+    }
+
+    #[test]
+    fn the_built_in_hard_range_is_inside_the_simulated_heads_joint_stops() {
+        // The MJCF's own numbers: `<joint name="yaw" … range="-1.75 1.75"/>`, radians.
+        let mjcf = include_str!("../../sim/head.xml");
+        let robot = Robot::load(None).expect("default");
+        for (k, axis) in Axis::ALL.iter().enumerate() {
+            let at = mjcf
+                .find(&format!("<joint name=\"{}\"", axis.name()))
+                .expect("joint");
+            let line = &mjcf[at..at + mjcf[at..].find("/>").expect("end")];
+            let range = line.split("range=\"").nth(1).expect("range");
+            let stops: Vec<f32> = range[..range.find('"').expect("quote")]
+                .split_whitespace()
+                .map(|r| r.parse::<f32>().expect("radians").to_degrees())
+                .collect();
+            let (lo, hi) = robot.hard[k];
+            assert_eq!(
+                (lo.0, hi.0),
+                BUILT_IN_HARD_RANGE_DEG[k],
+                "the default file states the built-in range"
+            );
+            // Inside the stops, and less than a degree short of them.
+            assert!(
+                stops[0] <= lo.0 && lo.0 < stops[0] + 1.0,
+                "{axis:?}: {stops:?}"
+            );
+            assert!(
+                stops[1] - 1.0 < hi.0 && hi.0 <= stops[1],
+                "{axis:?}: {stops:?}"
+            );
+        }
+        // A file without the keys gets the built-in range.
+        let bare: String = DEFAULT_TOML
+            .lines()
+            .filter(|l| !l.starts_with("hard_"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert_eq!(Robot::parse(&bare, None).expect("bare").hard, robot.hard);
     }
 }

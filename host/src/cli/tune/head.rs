@@ -184,7 +184,9 @@ fn work(
                         Err(why)
                     }
                 };
-                targets.hold(robot.shaper.neutral.map(|d| d.0));
+                let neutral = robot.shaper.neutral.map(|d| d.0);
+                targets.set_neutral(neutral);
+                targets.hold(neutral);
                 set(mode, Mode::Running);
                 let _ = reply.send(answer);
             }

@@ -5,6 +5,10 @@
 //! shaping does to a clip, plays the clip through the head, saves robot.toml (comments kept)
 //! and writes the settings into the servos.
 //!
+//! Only the page nod served moves the head: its URL carries a random token, and requests
+//! from another origin, by another host name or without the token are refused
+//! ([`nod::web::Guard`]).
+//!
 //! Safety as on the command line: every motion goes through the shaper within the limits
 //! the servos were given, the servos' Bus Watchdog is armed, and when the page goes away (or
 //! its connection drops) the head eases to neutral. Ctrl-C eases it to neutral and ends.
@@ -47,10 +51,14 @@ pub struct Args {
     /// The page's port (0: any free one; the URL printed says which).
     #[arg(long, default_value_t = 8100)]
     port: u16,
-    /// Address the page listens on (127.0.0.1: this machine only). Anyone who can open the
-    /// page can move the head.
+    /// Address the page listens on (127.0.0.1: this machine only). Another address lets other
+    /// machines try: only the URL's token keeps them out, unencrypted.
     #[arg(long, default_value = "127.0.0.1")]
     address: std::net::IpAddr,
+    /// Let a WebSocket without an Origin header in (a script; browsers always send one). A
+    /// script can instead send `Origin: http://HOST:PORT`, the page's own.
+    #[arg(long)]
+    allow_no_origin: bool,
 }
 
 /// What the page's server knows about the session, apart from the head.
@@ -142,6 +150,7 @@ pub fn run(args: &Args) -> Result<()> {
             head_name: where_,
             clip_name: clip_path.display().to_string(),
             clip_wav: clip_wav.into(),
+            allow_no_origin: args.allow_no_origin,
         },
         session,
         Arc::clone(&head),

@@ -2,20 +2,26 @@
 //! page sends its requests and gets the head's state (20 a second), the picture of the head
 //! (binary PNG frames) and what its edits do to the clip. One page at a time moves the head;
 //! a second is told so and closed.
+//!
+//! Every request must name this server in `Host`, carry the session's token, and a WebSocket
+//! must come from the page's own origin ([`nod::web::Guard`]); each connection is served on
+//! its own with time limits ([`nod::web::serve`]).
 
 use super::Session;
 use super::head::{Head, Mode};
 use anyhow::{Context, Result};
 use axum::Router;
-use axum::extract::State;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::http::header;
+use axum::extract::{Request, State};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::middleware::{Next, from_fn_with_state};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 use bytes::Bytes;
 use nod::files::AtomicFile;
 use nod::robot::Robot;
 use nod::tune::{Preview, Tunables, decimal};
+use nod::web::{Guard, Limits, Token};
 use nod_core::Axis;
 use nod_core::units::Degrees;
 use serde_json::{Value, json};
@@ -40,6 +46,14 @@ const STATE_EVERY: Duration = Duration::from_millis(50);
 const PING_EVERY: Duration = Duration::from_secs(1);
 const SILENT_LIMIT: Duration = Duration::from_secs(3);
 
+/// What one client may hold: a page needs a handful of connections (the page, its sound, the
+/// WebSocket); a stalled one is dropped long before a person would notice.
+const LIMITS: Limits = Limits {
+    connections: 16,
+    headers: Duration::from_secs(5),
+    stalled: Duration::from_secs(10),
+};
+
 /// What the server is told at start.
 pub struct Options {
     /// Address to listen on.
@@ -54,10 +68,13 @@ pub struct Options {
     pub clip_name: String,
     /// The clip's WAV file, played by the page while the head plays its motion.
     pub clip_wav: Bytes,
+    /// Whether a WebSocket without `Origin` (a script, not a browser) is let in.
+    pub allow_no_origin: bool,
 }
 
 struct Inner {
     options: Options,
+    guard: Guard,
     session: Mutex<Session>,
     /// The pose the page last asked for.
     pose: Mutex<[f32; 3]>,
@@ -108,31 +125,38 @@ pub fn run(
         .context("starting the page's server")?;
     let neutral = session.applied.shaper.neutral.map(|d| d.0);
     let (address, port) = (options.address, options.port);
-    let app = App(Arc::new(Inner {
-        options,
-        session: Mutex::new(session),
-        pose: Mutex::new(neutral),
-        head,
-        frames,
-        page_open: AtomicBool::new(false),
-    }));
+    let token = Token::random().context("drawing the page's token from the OS")?;
     let served = rt.block_on(async move {
         let listener = tokio::net::TcpListener::bind((address, port))
             .await
             .with_context(|| format!("listening on {address}:{port}"))?;
-        let at = listener.local_addr()?;
+        let guard = Guard::new(listener.local_addr()?, token, options.allow_no_origin);
+        if let Some(warning) = guard.exposure() {
+            eprintln!("nod tune: warning: {warning}");
+        }
         println!(
-            "nod tune: {} at http://{at}/ (Ctrl-C eases the head to neutral and stops)",
-            app.0.options.head_name
+            "nod tune: {} at {} (Ctrl-C eases the head to neutral and stops)",
+            options.head_name,
+            guard.url("/")
         );
         std::io::stdout().flush()?;
+        let app = App(Arc::new(Inner {
+            options,
+            guard,
+            session: Mutex::new(session),
+            pose: Mutex::new(neutral),
+            head,
+            frames,
+            page_open: AtomicBool::new(false),
+        }));
         let router = Router::new()
             .route("/", get(page))
             .route("/clip.wav", get(clip))
             .route("/ws", get(socket))
+            .layer(from_fn_with_state(app.clone(), admit))
             .with_state(app);
         tokio::select! {
-            r = axum::serve(listener, router) => r.context("serving the page"),
+            () = nod::web::serve(listener, router, LIMITS) => Ok(()),
             r = tokio::signal::ctrl_c() => {
                 r.context("waiting for Ctrl-C")?;
                 eprintln!("nod tune: Ctrl-C: easing the head to neutral");
@@ -142,6 +166,38 @@ pub fn run(
     });
     rt.shutdown_timeout(Duration::from_secs(5));
     served
+}
+
+/// Every request names this server and carries the token; what is served is not cached,
+/// framed by another page, or sent on as a referrer (the URL holds the token).
+async fn admit(State(app): State<App>, request: Request, next: Next) -> Response {
+    let guard = &app.0.guard;
+    let host = request
+        .headers()
+        .get(header::HOST)
+        .and_then(|v| v.to_str().ok());
+    if let Err(why) = guard
+        .check_host(host)
+        .and_then(|()| guard.check_token(request.uri().query()))
+    {
+        eprintln!(
+            "nod tune: refused {} {}: {why}",
+            request.method(),
+            request.uri().path()
+        );
+        return (StatusCode::FORBIDDEN, why.to_string()).into_response();
+    }
+    let mut response = next.run(request).await;
+    let h = response.headers_mut();
+    for (name, value) in [
+        (header::CACHE_CONTROL, "no-store"),
+        (header::REFERRER_POLICY, "no-referrer"),
+        (header::X_FRAME_OPTIONS, "DENY"),
+        (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
+    ] {
+        h.insert(name, HeaderValue::from_static(value));
+    }
+    response
 }
 
 async fn page() -> Html<&'static str> {
@@ -156,25 +212,46 @@ async fn clip(State(app): State<App>) -> Response {
         .into_response()
 }
 
-async fn socket(ws: WebSocketUpgrade, State(app): State<App>) -> Response {
+/// The WebSocket only for the page nod served: its `Origin` must be this server (`admit`
+/// checked the `Host` it is compared with).
+async fn socket(ws: WebSocketUpgrade, headers: HeaderMap, State(app): State<App>) -> Response {
+    let value = |name| {
+        headers
+            .get(name)
+            .and_then(|v: &HeaderValue| v.to_str().ok())
+    };
+    let host = value(header::HOST).unwrap_or("");
+    if let Err(why) = app.0.guard.check_origin(value(header::ORIGIN), host) {
+        eprintln!("nod tune: refused a WebSocket: {why}");
+        return (StatusCode::FORBIDDEN, why.to_string()).into_response();
+    }
     ws.on_upgrade(move |s| talk(s, app))
+}
+
+/// Sends within the page's silence limit: a page that stops reading is gone as one that
+/// stops answering.
+async fn send(socket: &mut WebSocket, message: Message) -> bool {
+    matches!(
+        tokio::time::timeout(SILENT_LIMIT, socket.send(message)).await,
+        Ok(Ok(()))
+    )
 }
 
 async fn talk(mut socket: WebSocket, app: App) {
     if app.0.page_open.swap(true, Ordering::SeqCst) {
         let busy = json!({"error": "another page is tuning this head: close it first"});
-        let _ = socket.send(text(&busy)).await;
+        let _ = send(&mut socket, text(&busy)).await;
         return;
     }
     eprintln!("nod tune: a page connected");
-    if socket.send(text(&app.hello())).await.is_ok() {
+    if send(&mut socket, text(&app.hello())).await {
         app.converse(&mut socket).await;
     }
-    // However the page went (closed, reloaded, its connection lost): to neutral.
-    match app.neutral()["error"].as_str() {
-        None => eprintln!("nod tune: the page went away: easing the head to neutral"),
-        Some(e) => eprintln!("nod tune: the page went away: {e}"),
-    }
+    // However the page went (closed, reloaded, its connection lost, after a flood): the loop
+    // drops what it left queued and eases the head to neutral.
+    app.0.head.remote().release();
+    *lock(&app.0.pose) = lock(&app.0.session).applied.shaper.neutral.map(|d| d.0);
+    eprintln!("nod tune: the page went away: easing the head to neutral");
     app.0.page_open.store(false, Ordering::SeqCst);
 }
 
@@ -197,12 +274,12 @@ impl App {
                     let reply = self.handle(msg.as_str()).await;
                     // Not the page's silence: a request (Write into the servos) took a while.
                     heard = tokio::time::Instant::now();
-                    if socket.send(text(&reply)).await.is_err() {
+                    if !send(socket, text(&reply)).await {
                         return;
                     }
                 }
                 _ = tick.tick() => {
-                    if socket.send(text(&self.state())).await.is_err() {
+                    if !send(socket, text(&self.state())).await {
                         return;
                     }
                 }
@@ -211,7 +288,7 @@ impl App {
                         eprintln!("nod tune: the page has been silent for {SILENT_LIMIT:?}");
                         return;
                     }
-                    if socket.send(Message::Ping(Bytes::new())).await.is_err() {
+                    if !send(socket, Message::Ping(Bytes::new())).await {
                         return;
                     }
                 }
@@ -222,7 +299,7 @@ impl App {
                     }
                     let frame = frames.borrow_and_update().clone();
                     if let Some(f) = frame
-                        && socket.send(Message::Binary(f)).await.is_err()
+                        && !send(socket, Message::Binary(f)).await
                     {
                         return;
                     }
@@ -377,17 +454,23 @@ impl App {
     }
 }
 
-/// Each joint's commanded range and neutral, for the page's sliders.
+/// Each joint's commanded range, neutral and hard range (the frame's, read-only on the page),
+/// for the page's sliders and settings.
 fn limits(robot: &Robot) -> Value {
     let joints: serde_json::Map<String, Value> = Axis::ALL
         .iter()
-        .zip(&robot.shaper.joints)
-        .zip(&robot.shaper.neutral)
-        .map(|((a, j), n)| {
+        .enumerate()
+        .map(|(k, a)| {
+            let (j, n, (lo, hi)) = (
+                robot.shaper.joints[k],
+                robot.shaper.neutral[k],
+                robot.hard[k],
+            );
             (
                 a.name().to_string(),
                 json!({"min_deg": decimal(j.min.0), "max_deg": decimal(j.max.0),
-                       "neutral_deg": decimal(n.0)}),
+                       "neutral_deg": decimal(n.0),
+                       "hard_min_deg": decimal(lo.0), "hard_max_deg": decimal(hi.0)}),
             )
         })
         .collect();
