@@ -203,3 +203,30 @@ fn speech_in_gives_a_report_with_a_measured_delay() {
         assert!((0.0..100.0).contains(&ms), "{axis}: {ms} ms");
     }
 }
+
+#[test]
+fn a_limit_past_the_hard_range_is_refused_by_every_command() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let robot = dir.path().join("robot.toml");
+    let wide = nod::robot::DEFAULT_TOML
+        .replacen("min_deg = -60.0", "min_deg = -179.0", 1)
+        .replacen("max_deg = 60.0", "max_deg = 179.0", 1);
+    std::fs::write(&robot, wide).expect("toml");
+    let traj = dir.path().join("t.csv");
+    std::fs::write(&traj, "time_s,pitch_deg,yaw_deg,roll_deg\n0.0,0,0,0\n").expect("csv");
+    let r = s(&robot);
+    let wav = sample_wav();
+    for args in [
+        vec!["config", "check", "--robot", r],
+        vec!["config", "apply", "--robot", r, "--port", "/dev/null"],
+        vec!["limits", s(&traj), "--robot", r],
+        vec!["speak", s(&wav), "--robot", r, "--no-audio"],
+        vec!["tune", "--robot", r, "--port", "0"],
+    ] {
+        let err = support::run_err(&args);
+        assert!(
+            err.contains("joints.yaw.min_deg = -179 is outside the joint's hard range -100..=100"),
+            "{args:?}: {err}"
+        );
+    }
+}

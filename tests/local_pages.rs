@@ -251,6 +251,128 @@ fn rustix_is_root() -> bool {
         .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
 }
 
+/// Serves `html` to every request on `127.0.0.2` (another origin, as `evil.test`), until the
+/// test ends.
+fn evil_site(html: String) -> u16 {
+    use std::io::{Read, Write};
+    let listener = std::net::TcpListener::bind("127.0.0.2:0").expect("127.0.0.2");
+    let port = listener.local_addr().expect("addr").port();
+    std::thread::spawn(move || {
+        for mut c in listener.incoming().map_while(Result::ok) {
+            let mut buf = [0u8; 4096];
+            let _ = c.read(&mut buf);
+            let _ = write!(
+                c,
+                "HTTP/1.1 200 OK\r\nContent-Type: text/html\r\nContent-Length: {}\r\n\
+                 Connection: close\r\n\r\n{html}",
+                html.len()
+            );
+        }
+    });
+    port
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn a_page_of_another_origin_in_chromium_cannot_move_the_head() {
+    let tune = Tune::start(&[]);
+    // The worst case: the attacker's page even knows the token; the Origin check alone holds.
+    let html = format!(
+        r#"<!doctype html><script>
+window.result = "pending";
+const ws = new WebSocket("ws://127.0.0.1:{port}/ws?token={token}");
+ws.onopen = () => {{ window.result = "open"; ws.send(JSON.stringify({{jog: {{joint: "pitch", deg: -33}}}})); }};
+ws.onerror = () => {{ window.result = "refused"; }};
+</script>"#,
+        port = tune.port,
+        token = tune.token
+    );
+    let evil = evil_site(html);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (_driver, c) = browser::chromium_with(
+        dir.path(),
+        (800, 600),
+        &["--host-resolver-rules=MAP evil.test 127.0.0.2"],
+    )
+    .await;
+    c.goto(&format!("http://evil.test:{evil}/"))
+        .await
+        .expect("the other site");
+    let got = browser::wait_for(
+        &c,
+        "return window.result;",
+        Duration::from_secs(15),
+        "the other origin's WebSocket",
+        |v| v.as_str() != Some("pending"),
+    )
+    .await;
+    assert_eq!(got, "refused");
+    let said = tune.served.said();
+    assert!(
+        said.contains(&format!(
+            "refused a WebSocket: Origin \"http://evil.test:{evil}\""
+        )),
+        "{said}"
+    );
+    assert!(!said.contains("a page connected"), "{said}");
+    // No page holds the head, and it is where it started.
+    let watch = tune.greeted_page();
+    settles(&watch, NEUTRAL, AT, Duration::from_secs(10), "at neutral");
+    watch.end(End::Close);
+    c.close().await.expect("close");
+}
+
+#[test]
+fn the_page_cannot_widen_a_limit_past_the_hard_range() {
+    let tune = Tune::start(&[]);
+    let page = tune.greeted_page();
+    let hello: Value = page
+        .received()
+        .iter()
+        .find_map(|t| {
+            serde_json::from_str::<Value>(t)
+                .ok()
+                .filter(|v| v.get("hello").is_some())
+        })
+        .expect("hello");
+    // The page shows the hard range, read-only.
+    assert_eq!(hello["hello"]["limits"]["yaw"]["hard_max_deg"], 100.0);
+    // What the issue's attacker typed: every joint to ±179°, no margin, the fastest speeds.
+    let mut t = hello["hello"]["tunables"].clone();
+    for k in 0..3 {
+        t["joints"][k]["min_deg"] = (-179.0).into();
+        t["joints"][k]["max_deg"] = 179.0.into();
+        t["joints"][k]["load_margin_deg"] = 0.0.into();
+    }
+    page.send(&serde_json::json!({ "edit": t }).to_string());
+    page.send(r#""save""#);
+    page.send(r#""apply""#);
+    let start = Instant::now();
+    let replies = loop {
+        let r: Vec<String> = page
+            .received()
+            .into_iter()
+            .filter(|t| !t.contains("\"state\""))
+            .collect();
+        if r.len() >= 4 {
+            break r;
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "{r:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(
+        replies[1].contains("invalid")
+            && replies[1]
+                .contains("joints.pitch.min_deg = -179 is outside the joint's hard range -45..=45"),
+        "{}",
+        replies[1]
+    );
+    assert!(replies[2].contains("not saved"), "{}", replies[2]);
+    assert!(replies[3].contains("not applied"), "{}", replies[3]);
+    let saved = std::fs::read_to_string(tune._dir.path().join("robot.toml")).expect("robot.toml");
+    assert_eq!(saved, DEFAULT_TOML, "robot.toml unchanged");
+    page.end(End::Close);
+}
+
 #[test]
 fn a_script_without_origin_is_let_in_only_when_allowed() {
     let tune = Tune::start(&["--allow-no-origin"]);

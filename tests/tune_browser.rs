@@ -8,11 +8,14 @@
 #[path = "support/browser.rs"]
 mod browser;
 mod support;
+#[path = "support/ws.rs"]
+mod ws;
 
 use fantoccini::{Client, Locator};
 use nod::robot::{DEFAULT_TOML, Robot};
 use serde_json::Value;
 use std::time::{Duration, Instant};
+use ws::Ws;
 
 const SECONDS: Duration = Duration::from_secs(15);
 
@@ -238,7 +241,7 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
     // A second page is refused while this one tunes the head.
     js(
         &c,
-        "window.nod.second = ''; const w = new WebSocket(`ws://${location.host}/ws`); \
+        "window.nod.second = ''; const w = new WebSocket(`ws://${location.host}/ws${location.search}`); \
          w.onmessage = (e) => { window.nod.second += e.data; }; return 0;",
     )
     .await;
@@ -299,85 +302,42 @@ async fn a_person_tunes_the_simulated_head_in_chromium() {
     }
 }
 
-/// A WebSocket client by hand (RFC 6455, the least of it): the upgrade, masked text frames
-/// out, frames in. It never answers a ping: a connection lost without a word.
-struct Silent(std::net::TcpStream);
+/// The page's WebSocket, opened as the page opens it (its token, its Origin).
+fn page_socket(served: &browser::Served, answer_pings: bool) -> Ws {
+    let rest = served.url.trim_start_matches("http://");
+    let (host, query) = rest.split_once('/').expect("url");
+    let port = host
+        .rsplit_once(':')
+        .expect("port")
+        .1
+        .parse()
+        .expect("port");
+    let path = format!("/ws{}", query.trim_start_matches('/'));
+    ws::connect_with(
+        port,
+        &path,
+        host,
+        Some(&format!("http://{host}")),
+        answer_pings,
+    )
+    .expect("the page's WebSocket")
+}
 
-impl Silent {
-    fn connect(url: &str) -> Self {
-        use std::io::{Read, Write};
-        let host = url.trim_start_matches("http://").trim_end_matches('/');
-        let mut s = std::net::TcpStream::connect(host).expect("connect");
-        s.set_read_timeout(Some(SECONDS)).expect("timeout");
-        write!(
-            s,
-            "GET /ws HTTP/1.1\r\nHost: {host}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
-             Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
-        )
-        .expect("upgrade");
-        let mut head = Vec::new();
-        let mut byte = [0u8];
-        while !head.ends_with(b"\r\n\r\n") {
-            s.read_exact(&mut byte).expect("response");
-            head.push(byte[0]);
+/// Waits until the page was told present yaw within 0.5° of `want`.
+fn yaw_reaches(page: &Ws, want: f64) {
+    let deadline = Instant::now() + SECONDS;
+    loop {
+        let yaw = page.received().iter().rev().find_map(|t| {
+            serde_json::from_str::<Value>(t).ok()?["state"]["present_deg"][1].as_f64()
+        });
+        if yaw.is_some_and(|y| (y - want).abs() < 0.5) {
+            return;
         }
-        let head = String::from_utf8_lossy(&head);
-        assert!(head.starts_with("HTTP/1.1 101"), "{head}");
-        Self(s)
-    }
-
-    fn send(&mut self, text: &str) {
-        use std::io::Write;
-        let b = text.as_bytes();
-        assert!(b.len() < 126);
-        let mask = [0x37u8, 0xfa, 0x21, 0x3d];
-        let mut frame = vec![0x81, 0x80 | b.len() as u8];
-        frame.extend_from_slice(&mask);
-        frame.extend(b.iter().enumerate().map(|(i, x)| x ^ mask[i % 4]));
-        self.0.write_all(&frame).expect("send");
-    }
-
-    /// The next text frame's JSON; `None` once the server has closed the connection.
-    fn next(&mut self) -> Option<Value> {
-        use std::io::Read;
-        loop {
-            let mut h = [0u8; 2];
-            self.0.read_exact(&mut h).ok()?;
-            let len = match h[1] & 0x7f {
-                126 => {
-                    let mut l = [0u8; 2];
-                    self.0.read_exact(&mut l).ok()?;
-                    u64::from(u16::from_be_bytes(l))
-                }
-                127 => {
-                    let mut l = [0u8; 8];
-                    self.0.read_exact(&mut l).ok()?;
-                    u64::from_be_bytes(l)
-                }
-                n => u64::from(n),
-            };
-            let mut payload = vec![0u8; usize::try_from(len).expect("length")];
-            self.0.read_exact(&mut payload).ok()?;
-            match h[0] & 0x0f {
-                0x1 => return Some(serde_json::from_slice(&payload).expect("json")),
-                0x8 => return None,
-                _ => {} // pings (unanswered), pictures
-            }
-        }
-    }
-
-    /// Reads states until present yaw is within 0.5° of `want`.
-    fn yaw_reaches(&mut self, want: f64) {
-        let deadline = Instant::now() + SECONDS;
-        loop {
-            let m = self.next().expect("the server is still talking");
-            if let Some(yaw) = m["state"]["present_deg"][1].as_f64()
-                && (yaw - want).abs() < 0.5
-            {
-                return;
-            }
-            assert!(Instant::now() < deadline, "yaw never reached {want}°: {m}");
-        }
+        assert!(
+            Instant::now() < deadline,
+            "yaw never reached {want}°: {yaw:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
     }
 }
 
@@ -394,15 +354,17 @@ fn a_connection_that_goes_silent_eases_the_head_to_neutral() {
         "--port",
         "0",
     ]);
-    let mut page = Silent::connect(&served.url);
-    assert!(page.next().expect("hello")["hello"].is_object());
+    // It answers no ping: a connection lost without a word.
+    let page = page_socket(&served, false);
     page.send(r#"{"jog":{"joint":"yaw","deg":15}}"#);
-    page.yaw_reaches(15.0);
-    // It answers no ping: within the silence limit (3 s) the server lets it go.
+    yaw_reaches(&page, 15.0);
+    // Within the silence limit (3 s) the server lets it go.
     let since = Instant::now();
-    while page.next().is_some() {
+    while !page.closed() {
         assert!(since.elapsed() < SECONDS, "still served: {}", served.said());
+        std::thread::sleep(Duration::from_millis(20));
     }
+    assert!(page.received()[0].contains("\"hello\""));
     // What nod tune says reaches this test through a pipe and a thread: a moment later.
     let deadline = Instant::now() + SECONDS;
     loop {
@@ -416,7 +378,7 @@ fn a_connection_that_goes_silent_eases_the_head_to_neutral() {
         std::thread::sleep(Duration::from_millis(100));
     }
     // The next page finds the head back at neutral.
-    let mut next = Silent::connect(&served.url);
-    assert!(next.next().expect("hello")["hello"].is_object());
-    next.yaw_reaches(0.0);
+    let next = page_socket(&served, true);
+    yaw_reaches(&next, 0.0);
+    assert!(next.received()[0].contains("\"hello\""));
 }

@@ -100,6 +100,11 @@ pub fn serve(args: &[&str]) -> Served {
 
 /// Headless Chromium driven through chromedriver, its profile and downloads under `dir`.
 pub async fn chromium(dir: &Path, window: (u32, u32)) -> (Reaped, Client) {
+    chromium_with(dir, window, &[]).await
+}
+
+/// The same, with more command-line switches (`--host-resolver-rules=…`).
+pub async fn chromium_with(dir: &Path, window: (u32, u32), extra: &[&str]) -> (Reaped, Client) {
     let port = free_port();
     let driver = Command::new("chromedriver")
         .arg(format!("--port={port}"))
@@ -125,6 +130,10 @@ pub async fn chromium(dir: &Path, window: (u32, u32)) -> (Reaped, Client) {
                       "download.prompt_for_download": false}
         }
     });
+    let mut caps = caps;
+    if let Some(args) = caps["goog:chromeOptions"]["args"].as_array_mut() {
+        args.extend(extra.iter().map(|a| json!(a)));
+    }
     let Value::Object(caps) = caps else {
         unreachable!()
     };

@@ -6,14 +6,15 @@
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 /// An open WebSocket.
 pub struct Ws {
     writer: Arc<Mutex<TcpStream>>,
-    /// Every text message received, in order.
-    pub texts: Arc<Mutex<Vec<String>>>,
+    texts: Arc<Mutex<Vec<String>>>,
+    closed: Arc<AtomicBool>,
 }
 
 /// How a connection ends.
@@ -28,6 +29,17 @@ pub enum End {
 /// Opens `ws://127.0.0.1:PORT{path}` sending `host` and, if given, `origin`. A refusal is
 /// `Err` with the status line and the body.
 pub fn connect(port: u16, path: &str, host: &str, origin: Option<&str>) -> Result<Ws, String> {
+    connect_with(port, path, host, origin, true)
+}
+
+/// The same, answering the server's pings or not (a connection lost without a word).
+pub fn connect_with(
+    port: u16,
+    path: &str,
+    host: &str,
+    origin: Option<&str>,
+    answer_pings: bool,
+) -> Result<Ws, String> {
     let mut stream = TcpStream::connect(("127.0.0.1", port)).map_err(|e| e.to_string())?;
     stream
         .set_read_timeout(Some(Duration::from_secs(10)))
@@ -65,14 +77,28 @@ pub fn connect(port: u16, path: &str, host: &str, origin: Option<&str>) -> Resul
     stream.set_read_timeout(None).map_err(|e| e.to_string())?;
     let writer = Arc::new(Mutex::new(stream));
     let texts = Arc::new(Mutex::new(Vec::new()));
+    let closed = Arc::new(AtomicBool::new(false));
     {
-        let (writer, texts) = (Arc::clone(&writer), Arc::clone(&texts));
-        std::thread::spawn(move || read_frames(reader, &writer, &texts));
+        let (writer, texts, closed) =
+            (Arc::clone(&writer), Arc::clone(&texts), Arc::clone(&closed));
+        std::thread::spawn(move || {
+            let pongs = answer_pings.then_some(&*writer);
+            read_frames(reader, pongs, &texts);
+            closed.store(true, Ordering::SeqCst);
+        });
     }
-    Ok(Ws { writer, texts })
+    Ok(Ws {
+        writer,
+        texts,
+        closed,
+    })
 }
 
-fn read_frames(mut r: BufReader<TcpStream>, writer: &Mutex<TcpStream>, texts: &Mutex<Vec<String>>) {
+fn read_frames(
+    mut r: BufReader<TcpStream>,
+    pongs: Option<&Mutex<TcpStream>>,
+    texts: &Mutex<Vec<String>>,
+) {
     loop {
         let mut head = [0u8; 2];
         if r.read_exact(&mut head).is_err() {
@@ -103,8 +129,9 @@ fn read_frames(mut r: BufReader<TcpStream>, writer: &Mutex<TcpStream>, texts: &M
                 .push(String::from_utf8_lossy(&payload).into_owned()),
             8 => return,
             9 => {
-                let mut w = writer.lock().expect("writer");
-                let _ = w.write_all(&frame(0xA, &payload));
+                if let Some(w) = pongs {
+                    let _ = w.lock().expect("writer").write_all(&frame(0xA, &payload));
+                }
             }
             _ => {}
         }
@@ -144,6 +171,11 @@ impl Ws {
     /// The text messages received so far.
     pub fn received(&self) -> Vec<String> {
         self.texts.lock().expect("texts").clone()
+    }
+
+    /// Whether the server has closed the connection.
+    pub fn closed(&self) -> bool {
+        self.closed.load(Ordering::SeqCst)
     }
 
     /// Ends the connection.
