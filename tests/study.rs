@@ -73,12 +73,13 @@ fn key_in(dir: &Path, study: &str) -> Key {
         format: KEY_FORMAT.into(),
         study: study.into(),
         seed: 11,
-        clips: vec!["a".into(), "b".into()],
+        clips: vec!["a".into(), "b".into(), "practice".into()],
         methods,
         seconds: 2.0,
         robot: None,
         videos,
         playlists,
+        tokens: Vec::new(),
     };
     std::fs::create_dir_all(dir.join("private")).expect("dir");
     std::fs::create_dir_all(dir.join("answers")).expect("dir");
@@ -314,12 +315,12 @@ fn nod_study_make_refuses_unknown_methods_missing_clips_and_an_existing_folder()
     assert!(e.contains("unknown method `nope`"), "{e}");
     let e = run(&["--methods", "real,real"]);
     assert!(e.contains("named twice"), "{e}");
-    let e = run(&["--methods", "real", "--clips", "4", "--seconds", "2"]);
+    let e = run(&["--methods", "real", "--clips", "3", "--seconds", "2"]);
     assert!(
-        e.contains("3 of its 3 clips last at least 2 s, --clips asks for 4"),
+        e.contains("3 of its 3 clips last at least 2 s, --clips 3 and the practice video need 4"),
         "{e}"
     );
-    let e = run(&["--methods", "hmm-hand4", "--clips", "3", "--seconds", "2"]);
+    let e = run(&["--methods", "hmm-hand4", "--clips", "2", "--seconds", "2"]);
     assert!(e.contains("none are left"), "{e}");
     // A clip whose head motion is missing.
     std::fs::remove_file(corpus.join("quiet.csv")).expect("remove");

@@ -12,6 +12,7 @@ mod support;
 use fantoccini::{Client, Locator};
 use nod::study::{KEY_PATH, Key, Kind};
 use serde_json::{Value, json};
+use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -34,7 +35,10 @@ async fn rate_all(
     key: &Key,
     rater: usize,
 ) -> Vec<(usize, usize, Kind, u8, u8)> {
-    c.goto(&format!("{url}?rater={rater}")).await.expect("page");
+    let token = &key.tokens[rater - 1];
+    c.goto(&format!("{url}?rater={rater}&token={token}"))
+        .await
+        .expect("page");
     browser::click(c, "start").await;
     let mut clicked = Vec::new();
     for (i, code) in key.playlists[rater - 1].iter().enumerate() {
@@ -89,7 +93,8 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
     std::fs::create_dir_all(&corpus).expect("dir");
     support::corpus::synthetic_corpus(&corpus, true);
     let study = dir.path().join("study");
-    let made = support::nod(&[
+    // Made under the most open umask: the key must still be private.
+    let made = umask_000_nod(&[
         "study",
         "make",
         "--corpus",
@@ -115,6 +120,30 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
     );
     let key = Key::load(&study).expect("key");
     assert_eq!(key.videos.len(), 1 + 6 + 2);
+    let mode = |p: &Path| std::fs::metadata(p).expect("meta").permissions().mode() & 0o777;
+    assert_eq!(mode(&study.join("private")), 0o700);
+    assert_eq!(mode(&study.join(KEY_PATH)), 0o600);
+    assert_eq!(key.tokens.len(), 3);
+    // The practice video is a clip of its own, rated nowhere: no rater sees a rated video in
+    // their practice.
+    let practice = key
+        .videos
+        .iter()
+        .find(|v| v.kind == Kind::Practice)
+        .expect("practice");
+    assert!(!key.rated_clips().contains(&practice.clip));
+    assert_eq!(key.rated_clips(), vec![0, 1]);
+    let bytes = |code: &str| {
+        std::fs::read(study.join("videos").join(format!("{code}.mp4"))).expect("video")
+    };
+    for v in key.videos.iter().filter(|v| v.kind != Kind::Practice) {
+        assert_ne!(
+            bytes(&practice.code),
+            bytes(&v.code),
+            "practice = {}",
+            v.code
+        );
+    }
     for v in &key.videos {
         let mp4 = study.join("videos").join(format!("{}.mp4", v.code));
         assert!(
@@ -221,30 +250,161 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
         );
     }
     // A second copy of rater 1's answers is refused by the server.
+    let json = "Content-Type: application/json";
+    let token = |r: usize| format!("X-Nod-Token: {}", key.tokens[r - 1]);
     let body = std::fs::read(collected(1)).expect("answers");
-    let resend = Command::new("curl")
-        .args([
-            "-s",
-            "-w",
-            " %{http_code}",
-            "-X",
-            "POST",
-            "--data-binary",
-            "@-",
-        ])
+    let reply = post(&url, &body, &[json, &token(1)]);
+    assert!(
+        reply.ends_with("409") && reply.contains("already saved"),
+        "{reply}"
+    );
+
+    // Rater 3 has not answered: anyone else filing answers as rater 3 is refused, whatever
+    // they know of the page (its check value is computed from what index.html publishes).
+    let forged = serde_json::to_vec(&support_answers(&key, 3)).expect("json");
+    let origin = "Origin: http://evil.example";
+    for (headers, status, why) in [
+        (
+            vec![json],
+            "403",
+            "rater 3's answers come only with rater 3's token",
+        ),
+        (vec![json, &token(1)], "403", "only with rater 3's token"),
+        (
+            vec![json, "X-Nod-Token: 00112233445566778899aabbccddeeff"],
+            "403",
+            "token",
+        ),
+        // A cross-site form or fetch without a preflight: text/plain, from another origin.
+        (vec!["Content-Type: text/plain", origin], "403", "Origin"),
+        (vec!["Content-Type: text/plain"], "415", "application/json"),
+        (
+            vec![json, &token(3), origin],
+            "403",
+            "Origin \"http://evil.example\"",
+        ),
+        (
+            vec![json, &token(3), "Host: evil.example"],
+            "403",
+            "is not this server",
+        ),
+    ] {
+        let reply = post(&url, &forged, &headers);
+        assert!(
+            reply.ends_with(status) && reply.contains(why),
+            "{headers:?}: {reply}"
+        );
+    }
+    assert!(!collected(3).exists());
+    // With rater 3's own token (a script, which sends no Origin) they are taken.
+    let reply = post(&url, &forged, &[json, &token(3)]);
+    assert!(reply.ends_with("200"), "{reply}");
+    assert!(collected(3).exists());
+
+    // Three stalled clients hold connections (headers never finished, an upload that sends one
+    // byte of 100 000, a video never read): the page still answers at once.
+    let port: u16 = url
+        .trim_start_matches("http://127.0.0.1:")
+        .trim_end_matches('/')
+        .parse()
+        .expect("port");
+    let big = &key.playlists[0][2];
+    // A video larger than the sockets' buffers, so that its sender really waits.
+    std::fs::write(
+        study.join("videos").join(format!("{big}.mp4")),
+        vec![7u8; 32 << 20],
+    )
+    .expect("big");
+    let stalled: Vec<std::net::TcpStream> = [
+        "GET / HTTP/1.1\r\nHost: 127.0.0.1".to_string(),
+        format!("POST /answers HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n{json}\r\nContent-Length: 100000\r\n\r\n{{"),
+        format!("GET /videos/{big}.mp4 HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n"),
+    ]
+    .iter()
+    .map(|r| {
+        use std::io::Write;
+        let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).expect("connect");
+        s.write_all(r.as_bytes()).expect("send");
+        s
+    })
+    .collect();
+    std::thread::sleep(Duration::from_millis(300));
+    let start = Instant::now();
+    assert_eq!(get("", None), "200");
+    let took = start.elapsed();
+    assert!(
+        took < Duration::from_secs(1),
+        "GET / took {took:?} beside 3 stalled clients"
+    );
+    drop(stalled);
+
+    // Only regular files inside the study's videos/ are served: a link to the key is not.
+    let link = study.join("videos").join(format!("{big}.mp4"));
+    std::fs::remove_file(&link).expect("rm");
+    std::os::unix::fs::symlink(study.join(KEY_PATH), &link).expect("symlink");
+    assert_eq!(get(&format!("videos/{big}.mp4"), None), "404");
+    let videos = study.join("videos");
+    std::fs::rename(&videos, study.join("elsewhere")).expect("mv");
+    std::os::unix::fs::symlink(study.join("elsewhere"), &videos).expect("symlink");
+    assert_eq!(get(&format!("videos/{first}.mp4"), None), "404");
+}
+
+/// `nod ARGS` under umask 000.
+fn umask_000_nod(args: &[&str]) -> std::process::Output {
+    Command::new("sh")
+        .arg("-c")
+        .arg("umask 000 && exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_nod"))
+        .args(args)
+        .output()
+        .expect("nod")
+}
+
+/// `curl -X POST` of `body` to `{url}answers` with `headers`: the reply and its status.
+fn post(url: &str, body: &[u8], headers: &[&str]) -> String {
+    let mut cmd = Command::new("curl");
+    cmd.args([
+        "-s",
+        "-w",
+        " %{http_code}",
+        "-X",
+        "POST",
+        "--data-binary",
+        "@-",
+    ]);
+    for h in headers {
+        cmd.args(["-H", h]);
+    }
+    let out = cmd
         .arg(format!("{url}answers"))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()
         .and_then(|mut child| {
             use std::io::Write;
-            child.stdin.take().expect("stdin").write_all(&body)?;
+            child.stdin.take().expect("stdin").write_all(body)?;
             child.wait_with_output()
         })
         .expect("curl");
-    let reply = String::from_utf8_lossy(&resend.stdout).to_string();
-    assert!(
-        reply.ends_with("409") && reply.contains("already saved"),
-        "{reply}"
-    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Rater `rater`'s complete answers, as the page would file them (3 on every scale).
+fn support_answers(key: &Key, rater: usize) -> nod::study::answers::Answers {
+    use nod::study::answers::{Answer, Answers, FORMAT, check};
+    let answers: Vec<Answer> = key.playlists[rater - 1]
+        .iter()
+        .map(|code| Answer {
+            code: code.clone(),
+            natural: 3,
+            sync: 3,
+        })
+        .collect();
+    Answers {
+        format: FORMAT.into(),
+        study: key.study.clone(),
+        rater,
+        check: check(&key.study, rater, &answers),
+        answers,
+    }
 }

@@ -65,7 +65,7 @@ pub struct Key {
     pub study: String,
     /// The seed it was made with.
     pub seed: u64,
-    /// The clips' names.
+    /// The clips' names: the rated ones, then the practice video's, which is never rated.
     pub clips: Vec<String>,
     /// The methods, as given to `nod study make`.
     pub methods: Vec<String>,
@@ -77,6 +77,10 @@ pub struct Key {
     pub videos: Vec<Video>,
     /// Per rater, the codes in the order shown (the practice video first).
     pub playlists: Vec<Vec<String>>,
+    /// Per rater, the secret in their link (`?rater=N&token=…`) without which the server
+    /// takes no answers as theirs (128 random bits as hex; none in a study made before).
+    #[serde(default)]
+    pub tokens: Vec<String>,
 }
 
 /// Why a study cannot be made, read or scored.
@@ -138,6 +142,17 @@ impl Key {
                 return Err(format!("video {} names no clip or method", v.code));
             }
         }
+        let tokens_ok = self
+            .tokens
+            .iter()
+            .all(|t| crate::web::Token::parse(t).is_some());
+        if !self.tokens.is_empty() && (self.tokens.len() != self.playlists.len() || !tokens_ok) {
+            return Err(format!(
+                "{} rater tokens for {} raters, or one that is not 32 hex digits",
+                self.tokens.len(),
+                self.playlists.len()
+            ));
+        }
         for (r, list) in self.playlists.iter().enumerate() {
             if let Some(c) = list.iter().find(|c| self.video(c).is_none()) {
                 return Err(format!(
@@ -153,11 +168,23 @@ impl Key {
     pub fn video(&self, code: &str) -> Option<&Video> {
         self.videos.iter().find(|v| v.code == code)
     }
+
+    /// The clips that are rated (not the practice clip).
+    pub fn rated_clips(&self) -> Vec<usize> {
+        (0..self.clips.len())
+            .filter(|&c| {
+                self.videos
+                    .iter()
+                    .any(|v| v.kind == Kind::Rated && v.clip == c)
+            })
+            .collect()
+    }
 }
 
 /// The videos and playlists of a study of `clips` × `methods` for `raters` raters, seeded.
 ///
-/// Every rater sees the practice video (the first clip under the first method), then every
+/// Every rater sees the practice video (clip `clips`, one more than the rated ones, under the
+/// first method: a rater's first try, never rated, shows none of the rated videos), then every
 /// clip × method once, one of them again (a repeat, never right after itself), and one clip's
 /// real motion played backwards (when `real` is among the methods), in their own shuffled
 /// order. Codes are 10 random hex digits.
@@ -182,7 +209,7 @@ pub fn design(
     };
     let mut videos = vec![Video {
         code: code(&mut rng),
-        clip: 0,
+        clip: clips,
         method: 0,
         kind: Kind::Practice,
     }];
@@ -257,6 +284,9 @@ mod tests {
     fn every_rater_sees_every_clip_and_method_once_plus_the_checks() {
         let (videos, lists) = design(2, &methods(), 4, 7).expect("design");
         assert_eq!(videos.len(), 1 + 6 + 2);
+        // The practice clip is a third one, rated nowhere.
+        assert_eq!((videos[0].kind, videos[0].clip), (Kind::Practice, 2));
+        assert!(videos[1..].iter().all(|v| v.clip < 2));
         for list in &lists {
             assert_eq!(list.len(), 1 + 6 + 2, "{list:?}");
             assert_eq!(list[0], videos[0].code, "practice first");

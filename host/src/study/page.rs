@@ -31,19 +31,26 @@ mod tests {
             format: KEY_FORMAT.into(),
             study: "s-1".into(),
             seed: 5,
-            clips: vec!["clipA".into(), "clipB".into()],
+            clips: vec!["clipA".into(), "clipB".into(), "clipP".into()],
             methods,
             seconds: 4.0,
             robot: None,
             videos,
             playlists,
+            tokens: vec!["00112233445566778899aabbccddeeff".into(); 3],
         };
         let page = html(&key);
         assert!(!page.contains(SLOT));
         for code in &key.playlists[2] {
             assert!(page.contains(code.as_str()));
         }
-        for secret in ["clipA", "wobbler", "off-sync", "repeat"] {
+        for secret in [
+            "clipA",
+            "wobbler",
+            "off-sync",
+            "repeat",
+            "00112233445566778899",
+        ] {
             assert!(!page.contains(secret), "{secret} is in the page");
         }
     }

@@ -135,7 +135,7 @@ pub fn score(key: &Key, answers: &[Answers], seed: u64) -> Result<Scores, super:
             std::array::from_fn(|s| {
                 kept.iter()
                     .map(|a| {
-                        (0..key.clips.len())
+                        (key.rated_clips().into_iter())
                             .map(|c| {
                                 a.answers
                                     .iter()

@@ -75,37 +75,36 @@ pub enum Refused {
     NoOrigin,
 }
 
-/// Who may talk to one server.
+impl Token {
+    /// A request's `?token=` must be this one.
+    pub fn check(&self, query: Option<&str>) -> Result<(), Refused> {
+        match query.and_then(|q| query_value(q, "token")) {
+            Some(t) if self.matches(t) => Ok(()),
+            _ => Err(Refused::Token),
+        }
+    }
+}
+
+/// Who may talk to one server: by which name, from which page.
 #[derive(Debug, Clone)]
 pub struct Guard {
     bound: SocketAddr,
-    token: Token,
     allow_no_origin: bool,
 }
 
 impl Guard {
-    /// The guard of a server listening on `bound` whose secret is `token`.
-    pub fn new(bound: SocketAddr, token: Token, allow_no_origin: bool) -> Self {
+    /// The guard of a server listening on `bound`.
+    pub fn new(bound: SocketAddr, allow_no_origin: bool) -> Self {
         Self {
             bound,
-            token,
             allow_no_origin,
         }
     }
 
-    /// The session's token.
-    pub fn token(&self) -> &Token {
-        &self.token
-    }
-
-    /// The page's URL with its token, by the address listened on (loopback for an
-    /// unspecified one: the person at the robot opens it there).
-    pub fn url(&self, path: &str) -> String {
-        format!(
-            "http://{}{path}?token={}",
-            self.shown(),
-            self.token.as_str()
-        )
+    /// The URL of `path_and_query` on this server, by the address listened on (loopback for
+    /// an unspecified one: the person at the robot opens it there).
+    pub fn url(&self, path_and_query: &str) -> String {
+        format!("http://{}{path_and_query}", self.shown())
     }
 
     /// `host:port` as the URL gives it.
@@ -157,14 +156,6 @@ impl Guard {
         if ok { Ok(()) } else { Err(refused()) }
     }
 
-    /// The request's `?token=` must be the session's.
-    pub fn check_token(&self, query: Option<&str>) -> Result<(), Refused> {
-        match query.and_then(|q| query_value(q, "token")) {
-            Some(t) if self.token.matches(t) => Ok(()),
-            _ => Err(Refused::Token),
-        }
-    }
-
     /// A WebSocket's (or a POST's) `Origin` must be the page's own, `http://` + the request's
     /// `Host` (checked before). Without one: refused unless allowed (`--allow-no-origin`).
     pub fn check_origin(&self, origin: Option<&str>, host: &str) -> Result<(), Refused> {
@@ -174,6 +165,21 @@ impl Guard {
             None if self.allow_no_origin => Ok(()),
             None => Err(Refused::NoOrigin),
         }
+    }
+}
+
+/// Marks a response of a local page: not cached, not framed by another page (a click on a
+/// framed tuning page would move the head), not sent on as a referrer (URLs hold tokens),
+/// not sniffed as another type.
+pub fn harden(headers: &mut axum::http::HeaderMap) {
+    use axum::http::{HeaderValue, header};
+    for (name, value) in [
+        (header::CACHE_CONTROL, "no-store"),
+        (header::REFERRER_POLICY, "no-referrer"),
+        (header::X_FRAME_OPTIONS, "DENY"),
+        (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
+    ] {
+        headers.insert(name, HeaderValue::from_static(value));
     }
 }
 
@@ -210,9 +216,10 @@ pub fn query_value<'q>(query: &'q str, key: &str) -> Option<&'q str> {
 mod tests {
     use super::*;
 
+    const T: &str = "00112233445566778899aabbccddeeff";
+
     fn guard(bound: &str) -> Guard {
-        let token = Token::parse("00112233445566778899aabbccddeeff").expect("token");
-        Guard::new(bound.parse().expect("addr"), token, false)
+        Guard::new(bound.parse().expect("addr"), false)
     }
 
     #[test]
@@ -268,13 +275,13 @@ mod tests {
     #[test]
     fn the_token_and_the_origin_are_checked() {
         let g = guard("127.0.0.1:8100");
-        let t = "00112233445566778899aabbccddeeff";
-        assert_eq!(g.check_token(Some(&format!("token={t}"))), Ok(()));
-        assert_eq!(g.check_token(Some(&format!("x=1&token={t}"))), Ok(()));
-        assert_eq!(g.check_token(Some("token=00")), Err(Refused::Token));
-        assert_eq!(g.check_token(Some("tokens=1")), Err(Refused::Token));
-        assert_eq!(g.check_token(None), Err(Refused::Token));
-        assert_eq!(g.url("/"), format!("http://127.0.0.1:8100/?token={t}"));
+        let t = Token::parse(T).expect("token");
+        assert_eq!(t.check(Some(&format!("token={T}"))), Ok(()));
+        assert_eq!(t.check(Some(&format!("x=1&token={T}"))), Ok(()));
+        assert_eq!(t.check(Some("token=00")), Err(Refused::Token));
+        assert_eq!(t.check(Some("tokens=1")), Err(Refused::Token));
+        assert_eq!(t.check(None), Err(Refused::Token));
+        assert_eq!(g.url("/?token=x"), "http://127.0.0.1:8100/?token=x");
         let host = "127.0.0.1:8100";
         assert_eq!(g.check_origin(Some("http://127.0.0.1:8100"), host), Ok(()));
         for bad in ["http://evil.example", "null", "http://127.0.0.1:8101"] {
@@ -284,7 +291,7 @@ mod tests {
             );
         }
         assert_eq!(g.check_origin(None, host), Err(Refused::NoOrigin));
-        let scripts = Guard::new(host.parse().expect("addr"), g.token().clone(), true);
+        let scripts = Guard::new(host.parse().expect("addr"), true);
         assert_eq!(scripts.check_origin(None, host), Ok(()));
         assert!(
             scripts

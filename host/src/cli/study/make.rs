@@ -16,11 +16,15 @@ use nod::motion::Trajectory;
 use nod::robot::Robot;
 use nod::study::methods::{self, Sources};
 use nod::study::{KEY_FORMAT, KEY_PATH, Key, Kind, design, page};
+use nod::web::Token;
 use nod_sim::faults::Faults;
 use nod_sim::render::Look;
 use nod_sim::server::{self, Server};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
+use std::fs::Permissions;
+use std::io::Write;
+use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -81,9 +85,11 @@ pub fn run(args: &Args) -> Result<()> {
     let long_enough: Vec<usize> = (0..corpus.clips.len())
         .filter(|&i| corpus.clips[i].audio.len() as f64 / 16_000.0 >= args.seconds)
         .collect();
-    if long_enough.len() < args.clips {
+    // The rated clips, then the practice video's (a clip no rater rates).
+    let shown = args.clips + 1;
+    if long_enough.len() < shown {
         bail!(
-            "{}: {} of its {} clips last at least {} s, --clips asks for {}",
+            "{}: {} of its {} clips last at least {} s, --clips {} and the practice video need {shown}",
             args.corpus.display(),
             long_enough.len(),
             corpus.clips.len(),
@@ -94,12 +100,16 @@ pub fn run(args: &Args) -> Result<()> {
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let mut pool = long_enough;
     let mut chosen = Vec::new();
-    while chosen.len() < args.clips {
+    while chosen.len() < shown {
         let k = (rng.next_u64() % pool.len() as u64) as usize;
         chosen.push(pool.swap_remove(k));
     }
     let sources = Sources::new(&corpus, &chosen, &args.methods, args.seed)?;
-    let (videos, playlists) = design(chosen.len(), &args.methods, args.raters, args.seed)?;
+    let (videos, playlists) = design(args.clips, &args.methods, args.raters, args.seed)?;
+    let tokens = (0..args.raters)
+        .map(|_| Token::random().map(|t| t.as_str().to_string()))
+        .collect::<Result<_, _>>()
+        .context("drawing the raters' tokens from the OS")?;
     let key = Key {
         format: KEY_FORMAT.into(),
         study: study_id(args, &corpus.clips, &chosen),
@@ -113,6 +123,7 @@ pub fn run(args: &Args) -> Result<()> {
         robot: robot.source.clone(),
         videos,
         playlists,
+        tokens,
     };
 
     let parent = match args.output.parent() {
@@ -127,16 +138,18 @@ pub fn run(args: &Args) -> Result<()> {
     for sub in ["videos", "private/audio"] {
         std::fs::create_dir_all(dir.join(sub))?;
     }
+    // The key and the raters' tokens are the study's secret, whatever the umask.
+    std::fs::set_permissions(dir.join("private"), Permissions::from_mode(0o700))?;
     let look = Look {
         width: args.size.0,
         height: args.size.1,
         fast: args.fast,
     };
     let frames = (args.seconds * 100.0).round() as usize;
-    let copied = |v: &&nod::study::Video| matches!(v.kind, Kind::Repeat | Kind::Practice);
+    let copied = |v: &&nod::study::Video| v.kind == Kind::Repeat;
     let total = key.videos.iter().filter(|v| !copied(v)).count();
     let mut done = 0;
-    // Rated videos first, so the practice and repeated videos can be copied from them.
+    // Rated videos first, so the repeated video can be copied from its original.
     let order = (key.videos.iter().filter(|v| !copied(v))).chain(key.videos.iter().filter(copied));
     for v in order {
         let clip = &corpus.clips[chosen[v.clip]];
@@ -185,17 +198,23 @@ pub fn run(args: &Args) -> Result<()> {
         .with_context(|| format!("rendering {} × {method}", clip.name))?;
     }
     std::fs::remove_dir_all(dir.join("private/audio"))?;
-    std::fs::write(dir.join(KEY_PATH), serde_json::to_string_pretty(&key)?)?;
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(dir.join(KEY_PATH))?
+        .write_all(serde_json::to_string_pretty(&key)?.as_bytes())?;
     std::fs::write(dir.join("index.html"), page::html(&key))?;
     std::fs::create_dir_all(dir.join("answers"))?;
     let kept = work.keep();
     std::fs::rename(&kept, &args.output)
         .with_context(|| format!("moving {} to {}", kept.display(), args.output.display()))?;
     println!(
-        "nod study: {} ({} clips × {} methods, {} raters): raters see {}/index.html and \
-         {}/videos/; the key is {}/{KEY_PATH}",
+        "nod study: {} ({} clips × {} methods and a practice clip, {} raters): raters see \
+         {}/index.html and {}/videos/ (`nod study serve` prints each rater's link); the key is \
+         {}/{KEY_PATH} (private)",
         key.study,
-        key.clips.len(),
+        args.clips,
         key.methods.len(),
         args.raters,
         args.output.display(),

@@ -75,6 +75,7 @@ pub struct Options {
 struct Inner {
     options: Options,
     guard: Guard,
+    token: Token,
     session: Mutex<Session>,
     /// The pose the page last asked for.
     pose: Mutex<[f32; 3]>,
@@ -130,19 +131,20 @@ pub fn run(
         let listener = tokio::net::TcpListener::bind((address, port))
             .await
             .with_context(|| format!("listening on {address}:{port}"))?;
-        let guard = Guard::new(listener.local_addr()?, token, options.allow_no_origin);
+        let guard = Guard::new(listener.local_addr()?, options.allow_no_origin);
         if let Some(warning) = guard.exposure() {
             eprintln!("nod tune: warning: {warning}");
         }
         println!(
             "nod tune: {} at {} (Ctrl-C eases the head to neutral and stops)",
             options.head_name,
-            guard.url("/")
+            guard.url(&format!("/?token={}", token.as_str()))
         );
         std::io::stdout().flush()?;
         let app = App(Arc::new(Inner {
             options,
             guard,
+            token,
             session: Mutex::new(session),
             pose: Mutex::new(neutral),
             head,
@@ -171,14 +173,15 @@ pub fn run(
 /// Every request names this server and carries the token; what is served is not cached,
 /// framed by another page, or sent on as a referrer (the URL holds the token).
 async fn admit(State(app): State<App>, request: Request, next: Next) -> Response {
-    let guard = &app.0.guard;
     let host = request
         .headers()
         .get(header::HOST)
         .and_then(|v| v.to_str().ok());
-    if let Err(why) = guard
+    if let Err(why) = app
+        .0
+        .guard
         .check_host(host)
-        .and_then(|()| guard.check_token(request.uri().query()))
+        .and_then(|()| app.0.token.check(request.uri().query()))
     {
         eprintln!(
             "nod tune: refused {} {}: {why}",
@@ -188,15 +191,7 @@ async fn admit(State(app): State<App>, request: Request, next: Next) -> Response
         return (StatusCode::FORBIDDEN, why.to_string()).into_response();
     }
     let mut response = next.run(request).await;
-    let h = response.headers_mut();
-    for (name, value) in [
-        (header::CACHE_CONTROL, "no-store"),
-        (header::REFERRER_POLICY, "no-referrer"),
-        (header::X_FRAME_OPTIONS, "DENY"),
-        (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
-    ] {
-        h.insert(name, HeaderValue::from_static(value));
-    }
+    nod::web::harden(response.headers_mut());
     response
 }
 
