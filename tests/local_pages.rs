@@ -212,7 +212,7 @@ fn requests_without_the_token_by_a_foreign_host_or_origin_are_refused_and_move_n
     let pid = tune.served.process.0.id();
     let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).expect("cmdline");
     assert!(!String::from_utf8_lossy(&cmdline).contains(&t));
-    if rustix_is_root() {
+    if is_root() {
         let out = Command::new("runuser")
             .args([
                 "-u",
@@ -243,7 +243,7 @@ fn requests_without_the_token_by_a_foreign_host_or_origin_are_refused_and_move_n
     }
 }
 
-fn rustix_is_root() -> bool {
+fn is_root() -> bool {
     // The tests run as whoever runs make; `id -u` says who that is.
     Command::new("id")
         .arg("-u")
@@ -368,8 +368,32 @@ fn the_page_cannot_widen_a_limit_past_the_hard_range() {
     );
     assert!(replies[2].contains("not saved"), "{}", replies[2]);
     assert!(replies[3].contains("not applied"), "{}", replies[3]);
-    let saved = std::fs::read_to_string(tune._dir.path().join("robot.toml")).expect("robot.toml");
+    let toml = tune._dir.path().join("robot.toml");
+    let saved = std::fs::read_to_string(&toml).expect("robot.toml");
     assert_eq!(saved, DEFAULT_TOML, "robot.toml unchanged");
+    // A valid edit is saved, and robot.toml keeps the mode its owner gave it.
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&toml, std::fs::Permissions::from_mode(0o600)).expect("chmod");
+    let mut ok = hello["hello"]["tunables"].clone();
+    ok["joints"][1]["max_deg"] = 50.0.into();
+    page.send(&serde_json::json!({ "edit": ok }).to_string());
+    page.send(r#""save""#);
+    let start = Instant::now();
+    while !page.received().iter().any(|t| t.contains("\"saved\"")) {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "{:?}",
+            page.received()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let text = std::fs::read_to_string(&toml).expect("robot.toml");
+    assert!(
+        text.contains("max_deg = 50.0") || text.contains("max_deg = 50\n"),
+        "{text}"
+    );
+    let mode = std::fs::metadata(&toml).expect("meta").permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600);
     page.end(End::Close);
 }
 
