@@ -46,6 +46,9 @@ const STATE_EVERY: Duration = Duration::from_millis(50);
 const PING_EVERY: Duration = Duration::from_secs(1);
 const SILENT_LIMIT: Duration = Duration::from_secs(3);
 
+/// The largest message taken from the page.
+const MAX_MESSAGE: usize = 64 << 10;
+
 /// What one client may hold: a page needs a handful of connections (the page, its sound, the
 /// WebSocket); a stalled one is dropped long before a person would notice.
 const LIMITS: Limits = Limits {
@@ -220,7 +223,10 @@ async fn socket(ws: WebSocketUpgrade, headers: HeaderMap, State(app): State<App>
         eprintln!("nod tune: refused a WebSocket: {why}");
         return (StatusCode::FORBIDDEN, why.to_string()).into_response();
     }
-    ws.on_upgrade(move |s| talk(s, app))
+    // The page's largest message is an edit of a few hundred bytes.
+    ws.max_message_size(MAX_MESSAGE)
+        .max_frame_size(MAX_MESSAGE)
+        .on_upgrade(move |s| talk(s, app))
 }
 
 /// Sends within the page's silence limit: a page that stops reading is gone as one that
