@@ -4,7 +4,7 @@
 
 mod support;
 
-use nod::study::answers::{Answer, Answers, FORMAT, check};
+use nod::study::answers::{Answers, check};
 use nod::study::score::score;
 use nod::study::stats::{bootstrap_ci, holm, mean, wilcoxon};
 use nod::study::{KEY_FORMAT, KEY_PATH, Key, Kind, design};
@@ -91,29 +91,6 @@ fn key_in(dir: &Path, study: &str) -> Key {
     key
 }
 
-/// What a rater following `rate(kind, clip, method)` answers, as the page saves it.
-fn answers(key: &Key, rater: usize, rate: impl Fn(Kind, usize, usize) -> (u8, u8)) -> Answers {
-    let answers: Vec<Answer> = key.playlists[rater - 1]
-        .iter()
-        .map(|code| {
-            let v = key.video(code).expect("video");
-            let (natural, sync) = rate(v.kind, v.clip, v.method);
-            Answer {
-                code: code.clone(),
-                natural,
-                sync,
-            }
-        })
-        .collect();
-    Answers {
-        format: FORMAT.into(),
-        study: key.study.clone(),
-        rater,
-        check: check(&key.study, rater, &answers),
-        answers,
-    }
-}
-
 /// An attentive rater: real 5, default 4, wobbler 2 (one less on clip 1); the motion played
 /// backwards rated 1 for sync.
 fn attentive(kind: Kind, clip: usize, method: usize) -> (u8, u8) {
@@ -128,9 +105,9 @@ fn attentive(kind: Kind, clip: usize, method: usize) -> (u8, u8) {
 fn scores_are_what_was_rated_and_inattentive_raters_are_dropped() {
     let dir = tempfile::tempdir().expect("tempdir");
     let key = key_in(dir.path(), "s1");
-    let good = answers(&key, 1, attentive);
+    let good = support::study_answers(&key, 1, attentive);
     // Rater 2 rates the repeated video 3 points apart from its first showing.
-    let careless = answers(&key, 2, |kind, clip, method| match kind {
+    let careless = support::study_answers(&key, 2, |kind, clip, method| match kind {
         Kind::Repeat => (
             if attentive(kind, clip, method).0 > 3 {
                 1
@@ -142,7 +119,7 @@ fn scores_are_what_was_rated_and_inattentive_raters_are_dropped() {
         _ => attentive(kind, clip, method),
     });
     // Rater 3 does not hear the motion played backwards as out of sync.
-    let deaf = answers(&key, 3, |kind, clip, method| match kind {
+    let deaf = support::study_answers(&key, 3, |kind, clip, method| match kind {
         Kind::OffSync => (3, 5),
         _ => attentive(kind, clip, method),
     });
@@ -175,7 +152,7 @@ fn answers_from_another_study_edited_or_incomplete_are_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
     let key = key_in(dir.path(), "s1");
     let path = Path::new("a.json");
-    let ok = answers(&key, 1, attentive);
+    let ok = support::study_answers(&key, 1, attentive);
     let text = serde_json::to_string(&ok).expect("json");
     assert!(Answers::parse(&text, &key, path).is_ok());
 
@@ -244,7 +221,7 @@ fn nod_study_score_prints_the_table_and_refuses_what_it_cannot_use() {
         std::fs::write(&p, serde_json::to_string(a).expect("json")).expect("write");
         p
     };
-    let one = file("one.json", &answers(&key, 1, attentive));
+    let one = file("one.json", &support::study_answers(&key, 1, attentive));
     let s = study.to_str().expect("utf-8");
     let json = dir.path().join("scores.json");
     let plot = dir.path().join("scores.png");

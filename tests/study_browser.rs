@@ -261,7 +261,8 @@ async fn raters_click_in_chromium_and_the_scores_are_what_they_clicked() {
 
     // Rater 3 has not answered: anyone else filing answers as rater 3 is refused, whatever
     // they know of the page (its check value is computed from what index.html publishes).
-    let forged = serde_json::to_vec(&support_answers(&key, 3)).expect("json");
+    let forged =
+        serde_json::to_vec(&support::study_answers(&key, 3, |_, _, _| (3, 3))).expect("json");
     let origin = "Origin: http://evil.example";
     for (headers, status, why) in [
         (
@@ -387,24 +388,4 @@ fn post(url: &str, body: &[u8], headers: &[&str]) -> String {
         })
         .expect("curl");
     String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// Rater `rater`'s complete answers, as the page would file them (3 on every scale).
-fn support_answers(key: &Key, rater: usize) -> nod::study::answers::Answers {
-    use nod::study::answers::{Answer, Answers, FORMAT, check};
-    let answers: Vec<Answer> = key.playlists[rater - 1]
-        .iter()
-        .map(|code| Answer {
-            code: code.clone(),
-            natural: 3,
-            sync: 3,
-        })
-        .collect();
-    Answers {
-        format: FORMAT.into(),
-        study: key.study.clone(),
-        rater,
-        check: check(&key.study, rater, &answers),
-        answers,
-    }
 }

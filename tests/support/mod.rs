@@ -148,3 +148,31 @@ pub fn rows3(x: &serde_json::Value) -> Vec<[f64; 3]> {
         .map(|r| std::array::from_fn(|k| r[k].as_f64().expect("number")))
         .collect()
 }
+
+/// What a rater following `rate(kind, clip, method)` answers, as the page saves it.
+pub fn study_answers(
+    key: &nod::study::Key,
+    rater: usize,
+    rate: impl Fn(nod::study::Kind, usize, usize) -> (u8, u8),
+) -> nod::study::answers::Answers {
+    use nod::study::answers::{Answer, Answers, FORMAT, check};
+    let answers: Vec<Answer> = key.playlists[rater - 1]
+        .iter()
+        .map(|code| {
+            let v = key.video(code).expect("video");
+            let (natural, sync) = rate(v.kind, v.clip, v.method);
+            Answer {
+                code: code.clone(),
+                natural,
+                sync,
+            }
+        })
+        .collect();
+    Answers {
+        format: FORMAT.into(),
+        study: key.study.clone(),
+        rater,
+        check: check(&key.study, rater, &answers),
+        answers,
+    }
+}
