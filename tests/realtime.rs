@@ -42,6 +42,9 @@ impl Clock for Stalling {
         self.clock.wait_until(t_s);
         true
     }
+    fn real_time(&self) -> bool {
+        false
+    }
 }
 
 /// `seconds` of the wild speech trajectory (overshooting every limit).

@@ -600,3 +600,54 @@ fn servos_that_would_refuse_the_goals_are_named_before_anything_moves() {
         "{text}"
     );
 }
+
+/// `nod speak` on the wall clock asks for real-time scheduling and says what it got: as a user
+/// who may have it (root here) SCHED_FIFO 40; as one who may not (`nobody`), normal
+/// scheduling, said once with how to grant it.
+#[test]
+fn a_real_time_run_says_what_scheduling_its_loop_had() {
+    let speak = |user: Option<&str>| {
+        let mut cmd = match user {
+            Some(u) => {
+                let mut c = std::process::Command::new("runuser");
+                c.args(["-u", u, "--", env!("CARGO_BIN_EXE_nod")]);
+                c
+            }
+            None => std::process::Command::new(env!("CARGO_BIN_EXE_nod")),
+        };
+        let out = cmd
+            .current_dir(std::env::temp_dir())
+            .args(["speak", "--sim", "--no-audio"])
+            .arg(support::sample_wav())
+            .output()
+            .expect("nod runs");
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{err}");
+        err
+    };
+    let root = std::process::Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0");
+    let err = speak(None);
+    let refused = "real-time scheduling refused";
+    if root {
+        assert!(
+            err.contains("the control loop ran with real-time (SCHED_FIFO 40)"),
+            "{err}"
+        );
+        assert!(!err.contains(refused), "{err}");
+    }
+    let err = if root { speak(Some("nobody")) } else { err };
+    if root || err.contains(refused) {
+        assert!(
+            err.contains("the control loop ran with normal scheduling"),
+            "{err}"
+        );
+        assert_eq!(err.matches(refused).count(), 1, "said once: {err}");
+        assert!(
+            err.contains("rtprio") && err.contains("CAP_SYS_NICE"),
+            "{err}"
+        );
+    }
+}

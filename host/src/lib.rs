@@ -18,6 +18,7 @@ pub mod motion;
 pub mod pipeline;
 pub mod plot;
 pub mod robot;
+pub mod sched;
 #[cfg(feature = "sim")]
 pub mod simulated;
 pub mod study;

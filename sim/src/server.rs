@@ -46,6 +46,9 @@ pub struct Options {
     /// client recording the speech, can stamp their records on the same clock) and each
     /// joint's Goal Position after the packet, ticks.
     pub goal_log: Option<Box<dyn Write + Send>>,
+    /// Run on the serving thread before it serves: nod asks for real-time scheduling there,
+    /// so that the simulated servos answer in time on a busy computer, as real ones do.
+    pub on_start: Option<fn()>,
 }
 
 /// The header of the goal log ([`Options::goal_log`]).
@@ -65,6 +68,7 @@ impl Default for Options {
             faults: Faults::none(),
             telemetry: None,
             goal_log: None,
+            on_start: None,
         }
     }
 }
@@ -164,7 +168,12 @@ impl Server {
         let lockstep = matches!(options.clock, Clock::Lockstep { .. });
         let thread = std::thread::Builder::new()
             .name("nod-sim".into())
-            .spawn(move || serve(master, slave, &w, &s, &a, options))?;
+            .spawn(move || {
+                if let Some(f) = options.on_start {
+                    f();
+                }
+                serve(master, slave, &w, &s, &a, options)
+            })?;
         Ok(Self {
             path,
             world,

@@ -124,7 +124,10 @@ pub fn run_with(
 ) -> Result<Summary, RunError> {
     let mut w = Watch {
         plan,
-        summary: Summary::default(),
+        summary: Summary {
+            scheduling: super::control::loop_scheduling(clock),
+            ..Summary::default()
+        },
         last_ms: None,
     };
     let fail = |error, summary, joint| RunError {

@@ -27,6 +27,11 @@ pub trait Clock {
         self.wait_until(t_s);
         true
     }
+    /// Whether this clock is the wall's (a loop on it asks for real-time scheduling), not a
+    /// lockstep one that waits for the loop.
+    fn real_time(&self) -> bool {
+        true
+    }
 }
 
 impl<C: Clock + ?Sized> Clock for Box<C> {
@@ -38,6 +43,9 @@ impl<C: Clock + ?Sized> Clock for Box<C> {
     }
     fn wait_until_within(&mut self, t_s: f64, limit_s: f64) -> bool {
         (**self).wait_until_within(t_s, limit_s)
+    }
+    fn real_time(&self) -> bool {
+        (**self).real_time()
     }
 }
 
@@ -81,6 +89,14 @@ pub fn sleep_until(deadline: Instant) {
     }
 }
 
+/// On a real-time clock, asks for real-time scheduling for the calling thread (the loop's)
+/// and says what it got.
+pub fn loop_scheduling(clock: &impl Clock) -> Option<crate::sched::Scheduling> {
+    clock
+        .real_time()
+        .then(|| crate::sched::promote("the control loop", crate::sched::CONTROL))
+}
+
 /// Lockstep time: waiting only moves the clock; the simulator advances one control period per
 /// goal packet, so both clocks agree and the run is as fast as the machine.
 #[derive(Debug, Clone, Copy, Default)]
@@ -95,6 +111,10 @@ impl Clock for StepClock {
 
     fn wait_until(&mut self, t_s: f64) {
         self.t_s = self.t_s.max(t_s);
+    }
+
+    fn real_time(&self) -> bool {
+        false
     }
 }
 
@@ -213,6 +233,8 @@ pub struct Summary {
     /// The longest silence between two packets to the servos, seconds (through a safety
     /// bridge: between two frames to the bridge, which is what its host watchdog sees).
     pub max_silence_s: f64,
+    /// The loop thread's scheduling (`None` on a lockstep clock, which asks for none).
+    pub scheduling: Option<crate::sched::Scheduling>,
     /// How far each joint's present position went past its limit, degrees (0: never).
     pub past_limit_deg: [f64; 3],
 }
@@ -314,7 +336,10 @@ pub fn run_with(
     clock: &mut impl Clock,
     stop: &AtomicBool,
 ) -> Result<Summary, RunError> {
-    let mut summary = Summary::default();
+    let mut summary = Summary {
+        scheduling: loop_scheduling(clock),
+        ..Summary::default()
+    };
     let present = match start(servos, plan) {
         Ok(p) => p,
         Err(e) => {

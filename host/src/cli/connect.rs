@@ -188,6 +188,7 @@ fn connect_any(robot: &Robot, dest: &Destination, lockstep: bool) -> Result<Conn
                 Clock::RealTime
             };
             let options = Options {
+                on_start: super::sim::realtime_bus(&clock),
                 clock,
                 ..Options::default()
             };

@@ -114,6 +114,7 @@ pub fn run(args: &Args) -> Result<()> {
         None => Clock::RealTime,
     };
     let options = Options {
+        on_start: realtime_bus(&clock),
         clock,
         wire_timing: args.wire_timing,
         faults,
@@ -205,4 +206,14 @@ pub fn run(args: &Args) -> Result<()> {
         anyhow::bail!("QEMU running the bridge firmware stopped");
     }
     Ok(())
+}
+
+/// What a simulated bus on `clock` runs first: on the wall clock, a request for real-time
+/// scheduling (simulated servos that a busy computer slows would fail where real ones do not);
+/// in lockstep, nothing (time waits for the loop).
+pub fn realtime_bus(clock: &Clock) -> Option<fn()> {
+    fn promote() {
+        nod::sched::promote("the simulated servo bus", nod::sched::BUS);
+    }
+    matches!(clock, Clock::RealTime).then_some(promote as fn())
 }

@@ -138,6 +138,9 @@ fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
         },
         if s.interrupted { " (interrupted)" } else { "" }
     );
+    if let Some(sched) = &s.scheduling {
+        eprintln!("nod speak: the control loop ran with {sched}");
+    }
     if s.held_periods > 0 {
         eprintln!(
             "nod speak: held the goals for {} control periods while the sound stood still",

@@ -31,12 +31,14 @@ pub(super) fn run_sim(
         faults.add_spec(spec)?;
     }
     let sink = Sink::default();
+    let clock = if args.lockstep {
+        server::Clock::Lockstep { period_s }
+    } else {
+        server::Clock::RealTime
+    };
     let options = server::Options {
-        clock: if args.lockstep {
-            server::Clock::Lockstep { period_s }
-        } else {
-            server::Clock::RealTime
-        },
+        on_start: crate::cli::sim::realtime_bus(&clock),
+        clock,
         wire_timing: false,
         faults,
         telemetry: Some(Box::new(sink.clone())),

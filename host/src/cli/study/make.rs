@@ -290,6 +290,7 @@ fn film(
         faults: Faults::none(),
         telemetry: Some(Box::new(sink.clone())),
         goal_log: None,
+        on_start: None,
     };
     let sim = Server::start(world_for(robot)?, options)?;
     let path = sim.path().display().to_string();
