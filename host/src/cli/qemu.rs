@@ -13,6 +13,23 @@ pub fn default_firmware() -> PathBuf {
         .join("../target/thumbv7em-none-eabihf/release/nod-bridge-mps2-an386")
 }
 
+/// The niceness QEMU's threads get: the emulated microcontroller stands for a processor of its
+/// own, which nothing else on the robot's computer slows down. Not real-time: QEMU spins
+/// while the firmware polls, and a spinning real-time thread would take a core.
+const QEMU_NICE: i32 = -10;
+
+/// Raises every thread of process `pid` (QEMU, once it runs: its vCPU thread exists) to
+/// [`QEMU_NICE`].
+fn boost(pid: u32) -> std::io::Result<()> {
+    for task in std::fs::read_dir(format!("/proc/{pid}/task"))? {
+        let tid = task?.file_name().to_string_lossy().parse::<i32>().ok();
+        if let Some(tid) = tid.and_then(rustix::process::Pid::from_raw) {
+            rustix::process::setpriority_process(Some(tid), QEMU_NICE)?;
+        }
+    }
+    Ok(())
+}
+
 /// QEMU running the firmware; killed when dropped.
 pub struct Firmware {
     qemu: Child,
@@ -94,6 +111,13 @@ impl Firmware {
                 bail!("QEMU did not open the bridge's link within 10 s")
             }
         };
+        if let Err(e) = boost(qemu.id()) {
+            eprintln!(
+                "nod sim: QEMU keeps normal priority ({e}): on a busy computer the emulated \
+                 bridge may then miss servo replies a real one would not; {}",
+                nod::sched::HOW_TO_GRANT
+            );
+        }
         Ok(Self { qemu, link })
     }
 
