@@ -7,7 +7,7 @@ SAMPLE := assets/speech/arctic_a0007.wav
 # does not rebuild it.
 export PYO3_PYTHON := $(CURDIR)/.venv/bin/python
 
-.PHONY: run test setup lint robot-build firmware unit python fuzz reference-check bench
+.PHONY: run test setup lint robot-build firmware unit stress python fuzz reference-check bench
 
 ## The main job: the bundled speech moves the simulated head (features → network → shaper →
 ## Dynamixel bus on a pty → MuJoCo), in real time, and a video of it with the speech. The build
@@ -17,7 +17,7 @@ run: setup
 
 ## Every test: formatting, lints, no_std build, the robot build, unit, property and integration
 ## tests. The workspace builds with the simulated head (cargo feature `sim`).
-test: setup lint robot-build firmware unit python fuzz
+test: setup lint robot-build firmware unit stress python fuzz
 
 setup:
 	@scripts/setup
@@ -60,6 +60,11 @@ unit:
 	# tests/speak.rs's hardware twins, through `nod sim`'s pty as through a robot's port.
 	scripts/hardware_twins_on_sim
 
+## The bridge and speak tests once more, beside `stress-ng --cpu 4` (a busy robot computer):
+## they must hold there too (`scripts/stress_tests 20 …` for the 20-run check).
+stress:
+	scripts/stress_tests 1 bridge_chain speak
+
 ## nod for Python (python/): its wheel built with maturin in the workspace's target/ (so it
 ## reuses what `unit` compiled), installed into .venv, and pytest against it, the `nod` binary the
 ## unit tests built and the simulated head. `auditwheel skip`: the wheel is for this machine
@@ -91,3 +96,4 @@ bench: setup
 	scripts/bench_features_vs_python
 	scripts/bench_training_vs_sklearn
 	scripts/bench_hmm_vs_hmmlearn
+	scripts/bench_load
