@@ -212,7 +212,7 @@ fn requests_without_the_token_by_a_foreign_host_or_origin_are_refused_and_move_n
     let pid = tune.served.process.0.id();
     let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).expect("cmdline");
     assert!(!String::from_utf8_lossy(&cmdline).contains(&t));
-    if is_root() {
+    if support::is_root() {
         let out = Command::new("runuser")
             .args([
                 "-u",
@@ -241,14 +241,6 @@ fn requests_without_the_token_by_a_foreign_host_or_origin_are_refused_and_move_n
     } else {
         eprintln!("skipped: another local user's client needs root (runuser -u nobody)");
     }
-}
-
-fn is_root() -> bool {
-    // The tests run as whoever runs make; `id -u` says who that is.
-    Command::new("id")
-        .arg("-u")
-        .output()
-        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
 }
 
 /// Serves `html` to every request on `127.0.0.2` (another origin, as `evil.test`), until the

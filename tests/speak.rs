@@ -625,10 +625,7 @@ fn a_real_time_run_says_what_scheduling_its_loop_had() {
         assert!(out.status.success(), "{err}");
         err
     };
-    let root = std::process::Command::new("id")
-        .arg("-u")
-        .output()
-        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0");
+    let root = support::is_root();
     let err = speak(None);
     let refused = "real-time scheduling refused";
     if root {

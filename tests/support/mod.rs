@@ -28,6 +28,14 @@ pub fn nod(args: &[&str]) -> Output {
         .expect("nod runs")
 }
 
+/// Whether the tests run as root (`id -u` is 0): what another user may do is tried then.
+pub fn is_root() -> bool {
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+}
+
 /// A path as the `&str` an argument list takes.
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")

@@ -113,7 +113,7 @@ impl Firmware {
         };
         if let Err(e) = boost(qemu.id()) {
             eprintln!(
-                "nod sim: QEMU keeps normal priority ({e}): on a busy computer the emulated \
+                "nod: QEMU keeps normal priority ({e}): on a busy computer the emulated \
                  bridge may then miss servo replies a real one would not; {}",
                 nod::sched::HOW_TO_GRANT
             );

@@ -129,13 +129,14 @@ pub fn score(key: &Key, answers: &[Answers], seed: u64) -> Result<Scores, super:
         }
     }
     kept.sort_by_key(|a| a.rater);
+    let rated = key.rated_clips();
     // cells[method][scale][rater][clip]
     let cells: Vec<[Cells; 2]> = (0..key.methods.len())
         .map(|m| {
             std::array::from_fn(|s| {
                 kept.iter()
                     .map(|a| {
-                        (key.rated_clips().into_iter())
+                        (rated.iter().copied())
                             .map(|c| {
                                 a.answers
                                     .iter()
