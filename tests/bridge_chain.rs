@@ -140,7 +140,12 @@ fn speak_through_the_bridge_moves_the_simulated_head_as_the_direct_path_does() {
     let status = chain.nod(&["bridge", "status"]);
     let said = String::from_utf8_lossy(&status.stdout).into_owned();
     assert!(status.status.success(), "{}", text(&status));
-    assert!(said.contains("link version 1"), "{said}");
+    let version = format!("link version {}", nod_core::link::VERSION);
+    assert!(said.contains(&version), "{said}");
+    assert!(
+        said.contains("servo replies waited 8 ms (a servo lost after 10 missed reads)"),
+        "robot.toml's bridge_reply_timeout_ms and bridge_silent_reads: {said}"
+    );
     assert!(said.contains("state: Limp (eased out as asked)"), "{said}");
     let (_keep, dir) = chain.stop();
     let via_bridge = commanded(&dir.join("telemetry.csv"));

@@ -158,6 +158,8 @@ fn the_bridge_firmware_on_an_emulated_cortex_m4_answers_configures_and_keeps_tim
         telemetry_hz: 50,
         torque_off_on_fault: true,
         bus_watchdog_ms: 100,
+        reply_timeout_ms: robot.bus.bridge_reply_timeout_ms,
+        silent_reads: robot.bus.bridge_silent_reads,
     };
     send(&mut board, 2, ToBridge::Config(config));
     let start = Instant::now();

@@ -8,7 +8,7 @@
 //! - a status packet too short for its error byte is a damaged packet, not a panic;
 //! - a late reply is never taken for the answer to a later request (nod's read tags).
 
-use nod::bus::servos::{BusError, Servos};
+use nod::bus::servos::{BusError, Servos, Timing};
 use nod::robot::Robot;
 use nod_core::protocol::{Parser, encode, encode_status, instruction as ins};
 use proptest::prelude::*;
@@ -215,9 +215,13 @@ fn a_too_short_status_packet_is_a_damaged_reply_not_a_crash() {
     assert!(answer.join().expect("answering thread") >= 1);
 }
 
-/// A "servo" that answers each Read of Present Position with `value(k)` for the k-th request,
-/// the first one 60 ms late (past nod's 34 ms window, while nod's retry is under way).
-fn late_then_prompt(mut master: serial2::SerialPort, id: u8) -> std::thread::JoinHandle<()> {
+/// A "servo" that answers the k-th Read with the value 1000 + k, `late_ms(k)` late; it returns
+/// how many Reads it was sent.
+fn answering(
+    mut master: serial2::SerialPort,
+    id: u8,
+    late_ms: fn(i32) -> u64,
+) -> std::thread::JoinHandle<i32> {
     std::thread::spawn(move || {
         master
             .set_read_timeout(Duration::from_millis(800))
@@ -240,9 +244,7 @@ fn late_then_prompt(mut master: serial2::SerialPort, id: u8) -> std::thread::Joi
                 // Answer with as many bytes as asked: the first 4 the value, the rest 0.
                 let mut data = vec![0u8; usize::from(p[2])];
                 data[..4].copy_from_slice(&(1000 + k).to_le_bytes());
-                if k == 0 {
-                    std::thread::sleep(Duration::from_millis(60));
-                }
+                std::thread::sleep(Duration::from_millis(late_ms(k)));
                 let mut out = [0u8; 64];
                 let mut scratch = [0u8; 16];
                 let n = encode_status(&mut out, id, 0, &data, &mut scratch).expect("encode");
@@ -250,6 +252,7 @@ fn late_then_prompt(mut master: serial2::SerialPort, id: u8) -> std::thread::Joi
                 k += 1;
             }
         }
+        k
     })
 }
 
@@ -260,7 +263,8 @@ fn a_late_reply_is_not_taken_for_the_answer_to_the_retry() {
     let joints = robot.shaper.joints;
     let mut servos = Servos::open(&path, robot.bus.baud_rate, joints).expect("open");
     let id = joints[0].id;
-    let servo = late_then_prompt(master, id);
+    // The first reply 60 ms late: past nod's 34 ms window, while its retry is under way.
+    let servo = answering(master, id, |k| if k == 0 { 60 } else { 0 });
     // Request 0 times out; its reply (1000) arrives during the retry (request 1, 1001).
     let v = servos.read_value(id, 132, 4).expect("the retry's answer");
     assert_eq!(v, 1001, "the retry's own reply, not the late one");
@@ -271,6 +275,51 @@ fn a_late_reply_is_not_taken_for_the_answer_to_the_retry() {
     );
     drop(servos);
     servo.join().expect("servo thread");
+}
+
+/// robot.toml's `reply_timeout_ms` and `retries` are what the bus waits and how often it asks:
+/// a servo that always answers 40 ms late is lost after 1 + retries requests with a 5 ms
+/// timeout (the error says how many), and is read with a 100 ms one.
+#[test]
+fn the_reply_timeout_and_the_retries_are_robot_tomls() {
+    let robot = Robot::load(None).expect("default robot");
+    let id = robot.shaper.joints[0].id;
+    let slow = |_| 40;
+    let (master, path) = pty();
+    let servo = answering(master, id, slow);
+    let mut servos = Servos::for_robot(&path, &robot).expect("open");
+    let timing = |ms, retries| Timing {
+        reply_timeout: Duration::from_millis(ms),
+        retries,
+    };
+    servos.set_timing(timing(5, 2));
+    let start = Instant::now();
+    let e = servos
+        .read_value(id, 132, 4)
+        .expect_err("every reply is late");
+    let waited = start.elapsed();
+    assert!(
+        matches!(e, BusError::Silent { id: i, tries: 3, .. } if i == id),
+        "three tries, then lost: {e}"
+    );
+    assert!(e.to_string().contains("no reply in 3 tries"), "{e}");
+    assert!(
+        waited < Duration::from_millis(3 * 34),
+        "three 5 ms windows, not the default 34 ms ones: {waited:?}"
+    );
+    drop(servos);
+    assert_eq!(
+        servo.join().expect("servo thread"),
+        3,
+        "three requests sent"
+    );
+    let (master, path) = pty();
+    let servo = answering(master, id, slow);
+    let mut servos = Servos::for_robot(&path, &robot).expect("open");
+    servos.set_timing(timing(100, 0));
+    assert_eq!(servos.read_value(id, 132, 4).expect("within 100 ms"), 1000);
+    drop(servos);
+    assert_eq!(servo.join().expect("servo thread"), 1);
 }
 
 #[test]

@@ -115,9 +115,7 @@ fn motion_starts_from_where_the_head_is_on_hardware() {
 fn ctrl_c_eases_to_neutral_before_torque_off(rig: &Rig) {
     let robot = robot();
     let traj = wild_trajectory();
-    let mut servos =
-        nod::bus::servos::Servos::open(&rig.port(), robot.bus.baud_rate, robot.shaper.joints)
-            .expect("open");
+    let mut servos = nod::bus::servos::Servos::for_robot(&rig.port(), &robot).expect("open");
     let stop = AtomicBool::new(false);
     struct StopAt<'a, C>(C, &'a AtomicBool);
     impl<C: nod::bus::control::Clock> nod::bus::control::Clock for StopAt<'_, C> {

@@ -73,9 +73,7 @@ fn run_through_a_stall(rig: &Rig, tell: bool) -> (Robot, Result<Summary, RunErro
     let robot = robot();
     assert!(robot.bus.watchdog_ms > 0 && robot.bus.watchdog_ms < 300);
     let traj = wild_trajectory();
-    let mut servos =
-        nod::bus::servos::Servos::open(&rig.port(), robot.bus.baud_rate, robot.shaper.joints)
-            .expect("open");
+    let mut servos = nod::bus::servos::Servos::for_robot(&rig.port(), &robot).expect("open");
     let mut clock = Stalling {
         wall: WallClock::start(),
         at_s: 1.0,

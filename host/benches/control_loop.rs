@@ -69,10 +69,7 @@ fn drive(robot: &Robot, wire_timing: bool) -> Summary {
         on_fault: Torque::Hold,
         health_every: 10,
         lead_s: 0.0,
-        watchdog_ms: robot.bus.watchdog_ms,
-        limits_deg: robot
-            .limits
-            .map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0))),
+        ..Plan::for_robot(robot, &traj)
     };
     let stop = AtomicBool::new(false);
     let s = run(&mut servos, &plan, &mut WallClock::start(), &stop).expect("run");

@@ -167,7 +167,7 @@ fn main() {
     // The peer: nod's own Sync Write on the simulated bus.
     let dir = tempfile::tempdir().expect("tempdir");
     let (child, port) = sim(dir.path(), false);
-    let mut servos = Servos::open(&port, robot.bus.baud_rate, robot.shaper.joints).expect("bus");
+    let mut servos = Servos::for_robot(&port, &robot).expect("bus");
     let mut sends = Vec::with_capacity(n);
     let start = Instant::now();
     for k in 0..n {

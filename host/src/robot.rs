@@ -55,6 +55,21 @@ pub struct Bus {
     /// silent this long stops by itself.
     #[serde(default = "default_watchdog_ms")]
     pub watchdog_ms: u32,
+    /// How long a servo's reply may take beyond its transfer time, ms (1..=500): then it is
+    /// asked again.
+    #[serde(default = "default_reply_timeout_ms")]
+    pub reply_timeout_ms: u32,
+    /// How often a servo that did not answer is asked again before it counts as lost (0..=5).
+    #[serde(default = "default_retries")]
+    pub retries: u8,
+    /// Through a safety bridge: how long the bridge waits for the servos' replies to a read,
+    /// ms (1..=50).
+    #[serde(default = "default_bridge_reply_timeout_ms")]
+    pub bridge_reply_timeout_ms: u8,
+    /// Through a safety bridge: how many reads in a row a servo may miss while the head moves
+    /// before the bridge eases the head out (2..=100).
+    #[serde(default = "default_bridge_silent_reads")]
+    pub bridge_silent_reads: u8,
     /// What the servos do once the head has eased to neutral at the end (or after Ctrl-C).
     #[serde(default = "default_at_end")]
     pub at_end: Torque,
@@ -90,6 +105,32 @@ pub enum Torque {
 
 fn default_watchdog_ms() -> u32 {
     100
+}
+
+fn default_reply_timeout_ms() -> u32 {
+    34
+}
+
+fn default_retries() -> u8 {
+    1
+}
+
+fn default_bridge_reply_timeout_ms() -> u8 {
+    8
+}
+
+fn default_bridge_silent_reads() -> u8 {
+    10
+}
+
+impl Bus {
+    /// The direct path's reply timeout and retries.
+    pub fn timing(&self) -> crate::bus::servos::Timing {
+        crate::bus::servos::Timing {
+            reply_timeout: std::time::Duration::from_millis(u64::from(self.reply_timeout_ms)),
+            retries: self.retries,
+        }
+    }
 }
 
 fn default_at_end() -> Torque {
@@ -333,6 +374,29 @@ impl Robot {
                 f.bus.return_delay_time_us
             )));
         }
+        let timing = [
+            ("reply_timeout_ms", f.bus.reply_timeout_ms, 1..=500),
+            ("retries", u32::from(f.bus.retries), 0..=5),
+            (
+                "bridge_reply_timeout_ms",
+                u32::from(f.bus.bridge_reply_timeout_ms),
+                1..=50,
+            ),
+            (
+                "bridge_silent_reads",
+                u32::from(f.bus.bridge_silent_reads),
+                2..=100,
+            ),
+        ];
+        for (key, value, allowed) in timing {
+            if !allowed.contains(&value) {
+                return Err(range(format!(
+                    "bus.{key} = {value} is outside {}..={}",
+                    allowed.start(),
+                    allowed.end()
+                )));
+            }
+        }
         if f.bus.port.is_empty() {
             return Err(range("bus.port is empty: a device path or \"auto\"".into()));
         }
@@ -452,6 +516,25 @@ mod tests {
                 "bus.return_delay_time_us = 3 is outside 0..=508",
             ),
             (("id = 1", "id = 2"), "each joint needs its own servo ID"),
+            (
+                ("reply_timeout_ms = 34", "reply_timeout_ms = 0"),
+                "bus.reply_timeout_ms = 0 is outside 1..=500",
+            ),
+            (
+                ("retries = 1", "retries = 6"),
+                "bus.retries = 6 is outside 0..=5",
+            ),
+            (
+                (
+                    "bridge_reply_timeout_ms = 8",
+                    "bridge_reply_timeout_ms = 51",
+                ),
+                "bus.bridge_reply_timeout_ms = 51 is outside 1..=50",
+            ),
+            (
+                ("bridge_silent_reads = 10", "bridge_silent_reads = 1"),
+                "bus.bridge_silent_reads = 1 is outside 2..=100",
+            ),
             (
                 ("load_margin_deg = 1.5", "load_margin_deg = -1.0"),
                 "joints.pitch.load_margin_deg = -1 is outside 0..=10",

@@ -253,8 +253,7 @@ impl Head {
             } else {
                 (nod::bus::port::resolve(&robot.bus.port).map_err(err)?, None)
             };
-            let mut servos =
-                Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints).map_err(err)?;
+            let mut servos = Servos::for_robot(&path, &robot).map_err(err)?;
             servos.check_ready().map_err(err)?;
             Ok(Self {
                 robot,

@@ -46,10 +46,7 @@ pub fn plan<'a>(robot: &Robot, trajectory: &'a Trajectory, on_fault: Torque) -> 
         on_fault,
         health_every: 10,
         lead_s: 0.0,
-        watchdog_ms: robot.bus.watchdog_ms,
-        limits_deg: robot
-            .limits
-            .map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0))),
+        ..Plan::for_robot(robot, trajectory)
     }
 }
 
@@ -72,7 +69,7 @@ pub fn sim(robot: &Robot, pose_deg: [f64; 3], faults: &str) -> Server {
 /// The dynamixel2 client on the simulator's pty.
 pub fn open(robot: &Robot, server: &Server) -> Servos {
     let port = server.path().display().to_string();
-    Servos::open(&port, robot.bus.baud_rate, robot.shaper.joints).expect("open")
+    Servos::for_robot(&port, robot).expect("open")
 }
 
 /// Checks that hold for every run, faulty or not: inside the limits, within the velocity limit
@@ -181,8 +178,7 @@ impl Rig {
                     .collect()
             }
             Self::Robot(port) => {
-                let mut servos =
-                    Servos::open(port, robot.bus.baud_rate, robot.shaper.joints).expect("open");
+                let mut servos = Servos::for_robot(port, robot).expect("open");
                 robot
                     .shaper
                     .joints
@@ -202,7 +198,7 @@ pub fn drive(
     on_fault: Torque,
 ) -> Result<Summary, RunError> {
     let traj = wild_trajectory();
-    let mut servos = Servos::open(port, robot.bus.baud_rate, robot.shaper.joints).expect("open");
+    let mut servos = Servos::for_robot(port, robot).expect("open");
     servos.check_models().expect("the configured models answer");
     let stop = AtomicBool::new(false);
     let p = plan(robot, &traj, on_fault);

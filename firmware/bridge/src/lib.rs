@@ -37,16 +37,11 @@ use nod_core::shaper::{Phase, Shaper};
 use nod_core::units::{Degrees, Ticks};
 use servos::{Packet, Read, Replies, Reply};
 
-/// A servo that misses this many Sync Reads in a row while the head moves is a fault: 100 ms
-/// at 100 Hz, as long as the host's own watchdog allows (a read missed now and then, e.g. a
-/// reply cut by noise, is no fault).
-const SILENT_CYCLES: u8 = 10;
-
-/// How long the replies to a Sync Read may take before the servos still owing one are
-/// counted as having missed it, ms. The bus is half duplex: nothing is sent while replies are
-/// owed and coming, so a cycle waits up to this long for them (a real bus at 1 Mbps answers
-/// three reads in well under 1 ms; QEMU passes bytes one at a time, far slower).
-const REPLY_TIMEOUT_MS: u32 = 8;
+// How long a read's replies may take ([`Config::reply_timeout_ms`]) and how many reads in a
+// row a servo may miss ([`Config::silent_reads`]) come from robot.toml: the bus is half
+// duplex, so a cycle waits up to the timeout for replies still owed (a real bus at 1 Mbps
+// answers three reads in well under 1 ms; QEMU passes bytes one at a time, far slower), and a
+// read missed now and then (a reply cut by noise) is no fault.
 
 /// The slow-rate read (current and temperature) comes every this many cycles.
 const HEALTH_EVERY: u32 = 10;
@@ -167,12 +162,13 @@ impl Bridge {
     /// else a period after the last one (half a period more while the host paces, so a host a
     /// little late still sets the beat).
     /// Never while the servos are still answering the last read (half duplex), for up to
-    /// [`REPLY_TIMEOUT_MS`].
+    /// [`Config::reply_timeout_ms`].
     pub fn due(&self, now_ms: u32) -> bool {
         let Some(last) = self.last_cycle_ms else {
             return true;
         };
-        if self.owed.iter().any(|&o| o) && now_ms.wrapping_sub(self.read_at_ms) < REPLY_TIMEOUT_MS {
+        let timeout = self.config.map_or(8, |c| u32::from(c.reply_timeout_ms));
+        if self.owed.iter().any(|&o| o) && now_ms.wrapping_sub(self.read_at_ms) < timeout {
             return false;
         }
         let since = now_ms.wrapping_sub(last);
@@ -230,7 +226,9 @@ impl Bridge {
     /// Takes a configuration while the head is not moving (a valid one only).
     fn configure(&mut self, c: Config) {
         let moving = matches!(self.state, State::Running | State::EasingOut(_));
-        if moving || c.shaper.validate().is_err() || c.telemetry_hz == 0 {
+        let reads_ok =
+            (1..=50).contains(&c.reply_timeout_ms) && (2..=100).contains(&c.silent_reads);
+        if moving || c.shaper.validate().is_err() || c.telemetry_hz == 0 || !reads_ok {
             return;
         }
         self.config = Some(c);
@@ -251,7 +249,7 @@ impl Bridge {
         let [Some(a), Some(b), Some(d)] = self.present else {
             return;
         };
-        if let Some(joint) = self.unanswered.iter().position(|&n| n >= SILENT_CYCLES) {
+        if let Some(joint) = self.unanswered.iter().position(|&n| n >= c.silent_reads) {
             // Refused, and why: the host hears it in the telemetry.
             let joint = joint as u8;
             self.state = State::Limp(Why::ServoSilent { joint });
@@ -368,7 +366,7 @@ impl Bridge {
             .rev()
             .max_by_key(|(_, n)| **n)
             .unwrap_or((0, &0));
-        if missed >= SILENT_CYCLES {
+        if missed >= c.silent_reads {
             let joint = longest as u8;
             self.ease_out(now_ms, Why::ServoSilent { joint });
         }

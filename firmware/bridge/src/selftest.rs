@@ -78,6 +78,8 @@ pub fn config() -> Config {
         telemetry_hz: 50,
         torque_off_on_fault: true,
         bus_watchdog_ms: 100,
+        reply_timeout_ms: 8,
+        silent_reads: 10,
     }
 }
 

@@ -361,6 +361,55 @@ fn a_servo_that_stops_answering_makes_the_head_ease_out_naming_it() {
     );
 }
 
+/// robot.toml's `bridge_silent_reads` and `bridge_reply_timeout_ms` are the bridge's: with 3
+/// reads allowed, the third unanswered read is the fault (not the second); with a 20 ms reply
+/// timeout a cycle waits for owed replies that long (not 8 ms); out-of-range values are refused.
+#[test]
+fn the_reply_timeout_and_the_silent_reads_come_from_the_config() {
+    let mut c = config();
+    c.silent_reads = 3;
+    c.reply_timeout_ms = 20;
+    let mut b = Bridge::new();
+    let mut h = Host { seq: 0 };
+    h.send(&mut b, ToBridge::Config(c), 0);
+    cycle(&mut b, 990);
+    answer(&mut b, [2048; 3], 0, 995);
+    h.send(&mut b, ToBridge::Start, 1000);
+    assert_eq!(b.state(), State::Running);
+    // Pitch and yaw answer, roll is silent; each cycle waits 20 ms for it.
+    let mut now = 1010;
+    for missed in 1..=3 {
+        h.setpoint(&mut b, [0.0; 3], now);
+        cycle(&mut b, now);
+        reply(&mut b, 2, 0, &2048i32.to_le_bytes(), now + 1);
+        reply(&mut b, 1, 0, &2048i32.to_le_bytes(), now + 1);
+        assert!(!b.due(now + 19), "a reply is still owed: wait 20 ms");
+        assert!(b.due(now + 20));
+        now += 20;
+        // This cycle counted the misses of the reads before it.
+        assert_eq!(b.state(), State::Running, "{} reads missed", missed - 1);
+    }
+    h.setpoint(&mut b, [0.0; 3], now);
+    cycle(&mut b, now);
+    assert_eq!(
+        b.state(),
+        State::Limp(Reason::ServoSilent { joint: 2 }),
+        "the third read missed"
+    );
+    for (timeout, reads) in [(0, 10), (51, 10), (8, 1), (8, 101)] {
+        let mut c = config();
+        c.reply_timeout_ms = timeout;
+        c.silent_reads = reads;
+        let mut b = Bridge::new();
+        Host { seq: 0 }.send(&mut b, ToBridge::Config(c), 0);
+        assert_eq!(
+            b.state(),
+            State::Unconfigured,
+            "{timeout} ms, {reads} reads refused"
+        );
+    }
+}
+
 #[test]
 fn slow_reads_bring_current_and_temperature_and_an_alert_brings_the_hardware_error() {
     let (mut b, mut h) = running();

@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 /// The link's protocol version, exchanged in [`ToBridge::Hello`] / [`ToHost::Hello`].
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 
 /// The largest message, bytes of `postcard` encoding ([`ToHost::Status`] is the largest).
 pub const MAX_MESSAGE: usize = 256;
@@ -86,6 +86,12 @@ pub struct Config {
     /// The servos' own Bus Watchdog, ms (0 = off; 20..=2540): if the bridge itself goes
     /// silent on the servo bus this long, each servo stops where it is.
     pub bus_watchdog_ms: u16,
+    /// How long the servos' replies to a read may take before those still owed count as
+    /// missed, ms (1..=50).
+    pub reply_timeout_ms: u8,
+    /// How many reads in a row a servo may miss while the head moves before it is a fault
+    /// (2..=100).
+    pub silent_reads: u8,
 }
 
 impl Message for ToBridge {
@@ -419,6 +425,8 @@ mod tests {
             telemetry_hz: 50,
             torque_off_on_fault: true,
             bus_watchdog_ms: 100,
+            reply_timeout_ms: 8,
+            silent_reads: 10,
         }
     }
 
@@ -561,7 +569,7 @@ mod tests {
         let e = check_version(VERSION + 1).expect_err("mismatch");
         let text = std::format!("{e}");
         assert!(
-            text.contains("link version 2") && text.contains("flash"),
+            text.contains(&std::format!("link version {}", VERSION + 1)) && text.contains("flash"),
             "{text}"
         );
     }

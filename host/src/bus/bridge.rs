@@ -220,6 +220,8 @@ impl Bridge {
             Some(j) => BusError::Silent {
                 id: config.shaper.joints[j].id,
                 axis: nod_core::Axis::ALL[j].name(),
+                tries: config.silent_reads,
+                late_ms: 0,
             },
             None => BusError::Bridge {
                 detail: format!("{detail}; a bridge refuses settings while the head moves"),
@@ -318,7 +320,7 @@ mod tests {
         assert!(matches!(e, BusError::BridgeVersion(_)), "{e:?}");
         let said = e.to_string();
         assert!(
-            said.contains("link version 2") && said.contains("flash"),
+            said.contains(&format!("link version {}", link::VERSION + 1)) && said.contains("flash"),
             "{said}"
         );
         fake.join().expect("fake bridge");

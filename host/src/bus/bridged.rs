@@ -36,6 +36,8 @@ pub fn config(plan: &Plan<'_>) -> Config {
         telemetry_hz: TELEMETRY_HZ,
         torque_off_on_fault: plan.on_fault == Torque::TorqueOff,
         bus_watchdog_ms: plan.watchdog_ms.min(2540) as u16,
+        reply_timeout_ms: plan.bridge_reads.0,
+        silent_reads: plan.bridge_reads.1,
     }
 }
 
@@ -46,8 +48,15 @@ fn record<T>(v: &mut Vec<T>, x: T) {
     }
 }
 
-/// The error a reason from the bridge stands for, and the joint it names.
-pub fn fault(plan: &Plan<'_>, r: Reason, t: &Telemetry) -> (BusError, Option<usize>) {
+/// The error a reason from the bridge stands for, and the joint it names. `longest_gap_s`:
+/// the longest nod went without sending the bridge a frame, which tells a host watchdog that
+/// fired because nod was starved from one that fired because frames were lost.
+pub fn fault(
+    plan: &Plan<'_>,
+    r: Reason,
+    t: &Telemetry,
+    longest_gap_s: f64,
+) -> (BusError, Option<usize>) {
     let servo = |j: u8| {
         let j = usize::from(j).min(2);
         (plan.shaper.joints[j].id, Axis::ALL[j].name(), j)
@@ -55,7 +64,16 @@ pub fn fault(plan: &Plan<'_>, r: Reason, t: &Telemetry) -> (BusError, Option<usi
     match r {
         Reason::ServoSilent { joint } => {
             let (id, axis, j) = servo(joint);
-            (BusError::Silent { id, axis }, Some(j))
+            let tries = plan.bridge_reads.1;
+            (
+                BusError::Silent {
+                    id,
+                    axis,
+                    tries,
+                    late_ms: 0,
+                },
+                Some(j),
+            )
         }
         Reason::ServoAlert { joint } => {
             let (id, axis, j) = servo(joint);
@@ -67,7 +85,26 @@ pub fn fault(plan: &Plan<'_>, r: Reason, t: &Telemetry) -> (BusError, Option<usi
             let detail = format!("refused a packet from the bridge (status error {code})");
             (BusError::Protocol { id, axis, detail }, Some(j))
         }
-        Reason::HostSilent | Reason::Asked => (
+        Reason::HostSilent => {
+            let gap_ms = longest_gap_s * 1e3;
+            let watchdog_ms = config(plan).host_watchdog_ms;
+            let why = if gap_ms >= f64::from(watchdog_ms) {
+                format!(
+                    "nod's loop was late by {:.0} ms (its longest silence on the link, against \
+                     the bridge's {watchdog_ms} ms watchdog): the computer is too busy for the \
+                     control loop (README: \"Timing on a busy computer\")",
+                    gap_ms - 1e3 / f64::from(plan.shaper.control_rate_hz)
+                )
+            } else {
+                format!(
+                    "nod sent on time (its longest silence {gap_ms:.0} ms, the watchdog \
+                     {watchdog_ms} ms): frames were lost on the link"
+                )
+            };
+            let detail = format!("the bridge eased the head out: {}; {why}", reason(r));
+            (BusError::Bridge { detail }, None)
+        }
+        Reason::Asked => (
             BusError::Bridge {
                 detail: format!("the bridge eased the head out: {}", reason(r)),
             },
@@ -81,6 +118,8 @@ struct Watch<'p, 'a> {
     plan: &'p Plan<'a>,
     summary: Summary,
     last_ms: Option<u32>,
+    /// The bridge's count of missed servo replies at the first telemetry of the run.
+    missed_at_start: Option<u64>,
 }
 
 impl Watch<'_, '_> {
@@ -89,7 +128,11 @@ impl Watch<'_, '_> {
             .last_ms
             .map_or(0.0, |at| f64::from(t.t_ms.wrapping_sub(at)) / 1000.0);
         self.last_ms = Some(t.t_ms);
+        // The bridge reads the servos: a reply it missed is what a retry is on the direct path.
+        let missed: u64 = t.missed_replies.iter().map(|&m| u64::from(m)).sum();
+        let at_start = *self.missed_at_start.get_or_insert(missed);
         let s = &mut self.summary;
+        s.retries = missed.saturating_sub(at_start);
         for k in 0..3 {
             let goal = f64::from(t.goal_deg[k]);
             if goal.is_finite() {
@@ -129,6 +172,7 @@ pub fn run_with(
             ..Summary::default()
         },
         last_ms: None,
+        missed_at_start: None,
     };
     let fail = |error, summary, joint| RunError {
         error,
@@ -156,7 +200,7 @@ pub fn run_with(
         Err(e) => return Err(fail(e, w.summary, None)),
         Ok(t) => {
             if let Some(r) = t.eased_out {
-                let (e, joint) = self::fault(plan, r, &t);
+                let (e, joint) = self::fault(plan, r, &t, w.summary.max_silence_s);
                 return Err(fail(e, w.summary, joint));
             }
         }
@@ -295,7 +339,7 @@ fn finish(
         return Err(fail(e, w.summary, None));
     };
     if let Some(r) = fault.or(end.eased_out.filter(|&r| r != Reason::Asked)) {
-        let (e, joint) = self::fault(plan, r, &end);
+        let (e, joint) = self::fault(plan, r, &end, w.summary.max_silence_s);
         return Err(fail(e, w.summary, joint));
     }
     if plan.at_end == Torque::TorqueOff && end.mode == Mode::Holding {
@@ -309,4 +353,27 @@ fn finish(
         }
     }
     Ok(w.summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A host watchdog that fired says whose fault it was: nod's own silence on the link
+    /// (starved), or frames lost while nod sent on time.
+    #[test]
+    fn a_host_watchdog_fault_says_whether_nod_was_late() {
+        let robot = crate::robot::Robot::load(None).expect("default robot");
+        let empty = crate::motion::Trajectory::default();
+        let plan = Plan::for_robot(&robot, &empty);
+        let t = Telemetry::default();
+        let (late, _) = fault(&plan, Reason::HostSilent, &t, 0.150);
+        let late = late.to_string();
+        assert!(late.contains("nod's loop was late by 140 ms"), "{late}");
+        assert!(late.contains("100 ms watchdog"), "{late}");
+        let (lost, _) = fault(&plan, Reason::HostSilent, &t, 0.012);
+        let lost = lost.to_string();
+        assert!(lost.contains("frames were lost"), "{lost}");
+        assert!(!lost.contains("late"), "{lost}");
+    }
 }

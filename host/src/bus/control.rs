@@ -168,6 +168,10 @@ pub struct Plan<'a> {
     /// Bus Watchdog to arm, ms (0 = off). Cleared first: a watchdog that fired after the last
     /// run would otherwise make the servos ignore every goal.
     pub watchdog_ms: u32,
+    /// Through a safety bridge: its wait for the servos' replies to a read, ms, and how many
+    /// reads in a row a servo may miss (robot.toml's `bridge_reply_timeout_ms`,
+    /// `bridge_silent_reads`).
+    pub bridge_reads: (u8, u8),
     /// Where each joint must stay, degrees (`robot.toml`'s limits, which the shaper's
     /// commanded range lies within): how far present positions go past them is reported.
     pub limits_deg: [(f64, f64); 3],
@@ -186,6 +190,10 @@ impl<'a> Plan<'a> {
             health_every: (robot.shaper.control_rate_hz / 10.0).round().max(1.0) as u32,
             lead_s: 0.0,
             watchdog_ms: robot.bus.watchdog_ms,
+            bridge_reads: (
+                robot.bus.bridge_reply_timeout_ms,
+                robot.bus.bridge_silent_reads,
+            ),
             limits_deg: robot
                 .limits
                 .map(|(lo, hi)| (f64::from(lo.0), f64::from(hi.0))),
@@ -233,6 +241,9 @@ pub struct Summary {
     /// The longest silence between two packets to the servos, seconds (through a safety
     /// bridge: between two frames to the bridge, which is what its host watchdog sees).
     pub max_silence_s: f64,
+    /// The longest a servo's reply took, seconds (0 through a bridge, which reads the servos
+    /// itself): what robot.toml's `reply_timeout_ms` must cover.
+    pub max_reply_s: f64,
     /// The loop thread's scheduling (`None` on a lockstep clock, which asks for none).
     pub scheduling: Option<crate::sched::Scheduling>,
     /// How far each joint's present position went past its limit, degrees (0: never).
@@ -251,6 +262,7 @@ impl Summary {
         self.retries = stats.retries;
         self.setpoints = stats.setpoints;
         self.max_silence_s = stats.max_silence_us as f64 * 1e-6;
+        self.max_reply_s = stats.max_reply_us as f64 * 1e-6;
     }
 
     /// Records one setpoint: its angles, the peaks, the time at a limit.

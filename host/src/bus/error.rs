@@ -12,13 +12,18 @@ pub enum BusError {
         /// OS error.
         error: std::io::Error,
     },
-    /// A servo did not answer, also on the retry.
-    #[error("servo {id} ({axis}) does not answer (no reply after one retry)")]
+    /// A servo did not answer, also on the retries. When nod's own thread was late at the
+    /// close of a reply window (a busy computer), the message says so: the servo may be fine.
+    #[error("servo {id} ({axis}) does not answer (no reply in {tries} tries){}", late_note(*.late_ms))]
     Silent {
         /// Its ID.
         id: u8,
         /// Its joint.
         axis: &'static str,
+        /// Requests sent (1 + robot.toml's `retries`).
+        tries: u8,
+        /// How late nod's thread was at the close of the last reply window, ms (0: on time).
+        late_ms: u32,
     },
     /// A servo reports a hardware error (Hardware Error Status bits).
     #[error("servo {id} ({axis}) reports a hardware error: {}", hardware_error_names(*.status))]
@@ -132,6 +137,21 @@ pub fn hardware_error_names(status: u8) -> String {
     }
 }
 
+/// How late nod's own thread may be at the close of a reply window before an error blames
+/// the computer rather than only the servo, ms.
+pub const LATE_NOTE_MS: u32 = 5;
+
+/// The part of a message that says nod itself was starved.
+fn late_note(late_ms: u32) -> String {
+    if late_ms < LATE_NOTE_MS {
+        return String::new();
+    }
+    format!(
+        "; nod's loop was late by {late_ms} ms when the reply window closed: the computer is \
+         too busy for the control loop (README: \"Timing on a busy computer\")"
+    )
+}
+
 /// Counters for the summary.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct BusStats {
@@ -144,6 +164,11 @@ pub struct BusStats {
     /// The longest silence between two packets nod sent, µs: what a servo's Bus Watchdog
     /// sees of the host (a loaded machine shows here first).
     pub max_silence_us: u64,
+    /// The longest a reply took to come, from its request, µs: what robot.toml's
+    /// `reply_timeout_ms` must cover on this machine and adapter.
+    pub max_reply_us: u64,
+    /// The most nod's thread was late at the close of a reply window, µs (a busy computer).
+    pub max_late_us: u64,
 }
 
 /// A failed write: the port's fault, except a packet too large for the buffer.
@@ -157,5 +182,31 @@ pub(super) fn write_error(e: dynamixel2::WriteError, id: u8, axis: &'static str)
             axis,
             detail: other.to_string(),
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A servo lost while nod's own thread was late says the computer is too busy; one lost
+    /// on time does not blame the computer.
+    #[test]
+    fn a_lost_servo_says_when_nod_itself_was_late() {
+        let lost = |late_ms| BusError::Silent {
+            id: 3,
+            axis: "roll",
+            tries: 2,
+            late_ms,
+        };
+        let on_time = lost(0).to_string();
+        assert_eq!(
+            on_time,
+            "servo 3 (roll) does not answer (no reply in 2 tries)"
+        );
+        let late = lost(140).to_string();
+        assert!(late.starts_with(&on_time), "{late}");
+        assert!(late.contains("nod's loop was late by 140 ms"), "{late}");
+        assert!(!lost(LATE_NOTE_MS - 1).to_string().contains("late"));
     }
 }

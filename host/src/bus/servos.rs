@@ -6,6 +6,7 @@
 use super::error::write_error;
 pub use super::error::{BusError, BusStats, hardware_error_names};
 use super::transfer::Link;
+pub use super::transfer::Timing;
 use dynamixel2::instructions::SyncWriteData;
 use dynamixel2::instructions::instruction_id::{PING, WRITE};
 use nod_core::Axis;
@@ -70,6 +71,18 @@ impl Servos {
             link: Link::new(bus, axes),
             joints,
         })
+    }
+
+    /// Opens the bus robot.toml describes, with its reply timeout and retries.
+    pub fn for_robot(port: &str, robot: &crate::robot::Robot) -> Result<Self, BusError> {
+        let mut s = Self::open(port, robot.bus.baud_rate, robot.shaper.joints)?;
+        s.link.timing = robot.bus.timing();
+        Ok(s)
+    }
+
+    /// How long replies are waited for and how often asked again.
+    pub fn set_timing(&mut self, timing: Timing) {
+        self.link.timing = timing;
     }
 
     /// Counts the longest silence from now on (a run's start: the time before it, with the

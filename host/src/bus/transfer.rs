@@ -31,6 +31,13 @@ fn port_failure(e: &std::io::Error) -> bool {
 /// bytes; every control-table block nod reads has that many bytes after it).
 pub(super) const READ_TAGS: u8 = 4;
 
+/// How long nod reads on after a reply window that closed while its thread was not running.
+const GRACE: Duration = Duration::from_millis(2);
+
+/// A thread that returns this much after a window's deadline was not running at it, µs (on
+/// time, the read returns within a few tens of µs of it).
+const LATE_BY_US: u64 = 1000;
+
 /// The most parameters an untagged instruction nod sends has (a Write of 8 bytes).
 const MAX_PARAMS: usize = 10;
 
@@ -57,13 +64,38 @@ enum Shortfall {
     Damaged,
 }
 
+/// How long nod waits for replies and how often it asks again: robot.toml's `[bus]`
+/// `reply_timeout_ms` and `retries`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Timing {
+    /// How long a reply may take beyond its transfer time at the baud rate.
+    pub reply_timeout: Duration,
+    /// Requests sent again after a reply that did not come, before the servo counts as lost.
+    pub retries: u8,
+}
+
+impl Default for Timing {
+    /// 34 ms, as ROBOTIS's SDK and dynamixel2 allow (twice a USB adapter's default 16 ms
+    /// latency timer, and more than the simulated head's longest reply under load), and one
+    /// retry.
+    fn default() -> Self {
+        Self {
+            reply_timeout: Duration::from_millis(34),
+            retries: 1,
+        }
+    }
+}
+
 /// The bus beneath the servo layer: framing by dynamixel2, and which joint each ID is (for
 /// the errors).
 pub(super) struct Link {
     pub(super) bus: dynamixel2::Bus<Vec<u8>, Vec<u8>>,
+    pub(super) timing: Timing,
     axes: [(u8, &'static str); 3],
     pub(super) stats: BusStats,
     last_sent: Option<Instant>,
+    /// How late this thread was at the close of the last reply window, µs.
+    late_us: u64,
     /// Extra bytes the next read asks for (below [`READ_TAGS`]).
     tag: u8,
 }
@@ -75,9 +107,11 @@ impl Link {
     ) -> Self {
         Self {
             bus,
+            timing: Timing::default(),
             axes,
             stats: BusStats::default(),
             last_sent: None,
+            late_us: 0,
             tag: 0,
         }
     }
@@ -118,10 +152,10 @@ impl Link {
     }
 
     /// How long to wait for `n` replies of `len` parameters: their transfer time at the baud
-    /// rate plus the 34 ms ROBOTIS's SDK and dynamixel2 allow.
+    /// rate plus the reply timeout.
     fn reply_window(&self, n: usize, len: usize) -> Duration {
         let bits = (n * (11 + len) * 10) as f64;
-        Duration::from_secs_f64(bits / f64::from(self.bus.baud_rate()) + 0.034)
+        Duration::from_secs_f64(bits / f64::from(self.bus.baud_rate())) + self.timing.reply_timeout
     }
 
     /// Collects `N`-byte replies from `ids` into `out` until all came or the window closed;
@@ -134,8 +168,10 @@ impl Link {
         extra: usize,
         out: &mut [Option<([u8; N], bool)>],
     ) -> Result<Option<Shortfall>, BusError> {
-        let deadline = Instant::now() + self.reply_window(ids.len(), N + extra);
-        let mut damaged = false;
+        let asked = Instant::now();
+        let mut deadline = asked + self.reply_window(ids.len(), N + extra);
+        let (mut damaged, mut graced) = (false, false);
+        self.late_us = 0;
         while out.iter().any(Option::is_none) {
             let read = self.bus.read_status_response_deadline(deadline).map(|p| {
                 let params = p.parameters();
@@ -148,12 +184,29 @@ impl Link {
                 Ok((id, data, alert)) => {
                     let k = ids.iter().position(|&i| i == id);
                     match (k, data) {
-                        (Some(k), Some(d)) if out[k].is_none() => out[k] = Some((d, alert)),
+                        (Some(k), Some(d)) if out[k].is_none() => {
+                            out[k] = Some((d, alert));
+                            let us = asked.elapsed().as_micros() as u64;
+                            self.stats.max_reply_us = self.stats.max_reply_us.max(us);
+                        }
                         _ => self.stats.stale += 1,
                     }
                 }
                 Err(ReadError::Io(e)) if port_failure(&e) => return Err(BusError::PortGone(e)),
-                Err(ReadError::Io(_)) => break,
+                Err(ReadError::Io(_)) => {
+                    // dynamixel2 gives up at the deadline without reading what the OS already
+                    // holds: if this thread was not running then (a busy computer), a reply
+                    // may be waiting. Read once more, briefly, before calling it missing.
+                    let now = Instant::now();
+                    let late = now.saturating_duration_since(deadline).as_micros() as u64;
+                    self.late_us = self.late_us.max(late);
+                    self.stats.max_late_us = self.stats.max_late_us.max(late);
+                    if graced || late < LATE_BY_US {
+                        break;
+                    }
+                    graced = true;
+                    deadline = now + GRACE;
+                }
                 Err(ReadError::MotorError(m)) => {
                     // A refusal names its sender; one from a servo no longer owed a reply
                     // answers an earlier request.
@@ -217,8 +270,8 @@ impl Link {
         self.exchange::<N>(id, READ, &mut [a[0], a[1], N as u8, 0], true)
     }
 
-    /// The retry loop: a timeout retried once, damaged replies twice. A `tagged` read's
-    /// length (its third parameter) is set for the current tag on every attempt.
+    /// The retry loop: a timeout retried `timing.retries` times, damaged replies twice. A
+    /// `tagged` read's length (its third parameter) is set for the current tag on every attempt.
     fn exchange<const N: usize>(
         &mut self,
         id: u8,
@@ -226,7 +279,7 @@ impl Link {
         params: &mut [u8],
         tagged: bool,
     ) -> Result<([u8; N], bool), BusError> {
-        let (mut silent, mut damaged) = (0, 0);
+        let (mut silent, mut damaged, mut late) = (0u8, 0u8, 0u64);
         let axis = self.axis_of(id);
         loop {
             let extra = if tagged { self.tag } else { 0 };
@@ -235,11 +288,22 @@ impl Link {
             }
             self.send(id, instruction, params)?;
             let mut got = [None];
-            let (again, error) = match self.collect::<N>(&[id], usize::from(extra), &mut got)? {
-                None => return got[0].ok_or(BusError::Silent { id, axis }),
+            let shortfall = self.collect::<N>(&[id], usize::from(extra), &mut got)?;
+            let silence = |tries: u8, late_us: u64| BusError::Silent {
+                id,
+                axis,
+                tries,
+                late_ms: (late_us / 1000) as u32,
+            };
+            let (again, error) = match shortfall {
+                None => return got[0].ok_or(silence(1, 0)),
                 Some(Shortfall::Silent) => {
                     silent += 1;
-                    (silent <= 1, BusError::Silent { id, axis })
+                    late = late.max(self.late_us);
+                    (
+                        silent <= self.timing.retries,
+                        silence(silent + damaged, late),
+                    )
                 }
                 Some(Shortfall::Damaged) => {
                     damaged += 1;

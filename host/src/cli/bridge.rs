@@ -45,10 +45,14 @@ pub fn run(cmd: &Command) -> Result<()> {
         None => println!("settings: none yet (nothing moves until nod sends robot.toml's)"),
         Some(c) => {
             println!(
-                "settings: {} Hz control, host watchdog {} ms, servo Bus Watchdog {} ms, telemetry {} Hz, after a fault {}",
+                "settings: {} Hz control, host watchdog {} ms, servo Bus Watchdog {} ms, servo \
+                 replies waited {} ms (a servo lost after {} missed reads), telemetry {} Hz, after \
+                 a fault {}",
                 c.shaper.control_rate_hz,
                 c.host_watchdog_ms,
                 c.bus_watchdog_ms,
+                c.reply_timeout_ms,
+                c.silent_reads,
                 c.telemetry_hz,
                 if c.torque_off_on_fault {
                     "torque off"

@@ -194,7 +194,7 @@ fn connect_any(robot: &Robot, dest: &Destination, lockstep: bool) -> Result<Conn
             };
             let server = Server::start(super::sim::world_for(robot)?, options)?;
             let path = server.path().display().to_string();
-            let servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
+            let servos = Servos::for_robot(&path, robot)?;
             Ok(Connection {
                 servos,
                 sim: Some(server),
@@ -208,7 +208,7 @@ fn connect_any(robot: &Robot, dest: &Destination, lockstep: bool) -> Result<Conn
         }
         Destination::Port(p) => {
             let path = port::resolve(p)?;
-            let servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
+            let servos = Servos::for_robot(&path, robot)?;
             Ok(Connection {
                 servos,
                 sim: None,

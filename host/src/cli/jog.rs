@@ -149,8 +149,12 @@ fn jog_bridged(args: &Args, robot: &Robot, port: &str, i: usize) -> Result<()> {
     let start = Instant::now();
     let mut arrived: Option<Instant> = None;
     let mut k = 0u32;
+    // The longest nod went without a frame to the bridge (what its host watchdog sees).
+    let (mut sent_at, mut longest_gap_s) = (Instant::now(), 0.0f64);
     while arrived.is_none_or(|at| at.elapsed() < SETTLE) && start.elapsed() < limit {
         k += 1;
+        longest_gap_s = longest_gap_s.max(sent_at.elapsed().as_secs_f64());
+        sent_at = Instant::now();
         link.send(&ToBridge::Setpoint {
             t_ms: k * period.as_millis() as u32,
             deg: goal.map(|d| d.0),
@@ -158,7 +162,7 @@ fn jog_bridged(args: &Args, robot: &Robot, port: &str, i: usize) -> Result<()> {
         })?;
         if let Some(t) = link.poll()? {
             if let Some(r) = t.eased_out {
-                let (e, _) = bridged::fault(&plan, r, &t);
+                let (e, _) = bridged::fault(&plan, r, &t, longest_gap_s);
                 bail!("{e} (the bridge eased the head to neutral)");
             }
             if arrived.is_none() && (t.goal_deg[i] - target.0).abs() < 0.05 {

@@ -141,6 +141,13 @@ fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
     if let Some(sched) = &s.scheduling {
         eprintln!("nod speak: the control loop ran with {sched}");
     }
+    if s.max_reply_s > 0.0 {
+        eprintln!(
+            "nod speak: the longest servo reply took {:.1} ms (robot.toml's bus.reply_timeout_ms \
+             must cover it, plus the transfer time)",
+            s.max_reply_s * 1e3
+        );
+    }
     if s.held_periods > 0 {
         eprintln!(
             "nod speak: held the goals for {} control periods while the sound stood still",

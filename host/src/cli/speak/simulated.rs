@@ -73,7 +73,7 @@ fn direct(
     sim: &Server,
 ) -> Result<Result<()>> {
     let path = sim.path().display().to_string();
-    let mut servos = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints)?;
+    let mut servos = Servos::for_robot(&path, robot)?;
     servos.check_ready()?;
     let audio = start_audio(args, input, plan)?;
     let r = run(&mut servos, plan, &mut clock(args, audio.as_ref()), stop);

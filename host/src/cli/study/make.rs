@@ -294,7 +294,7 @@ fn film(
     };
     let sim = Server::start(world_for(robot)?, options)?;
     let path = sim.path().display().to_string();
-    let result = Servos::open(&path, robot.bus.baud_rate, robot.shaper.joints).and_then(|mut s| {
+    let result = Servos::for_robot(&path, robot).and_then(|mut s| {
         s.check_ready()?;
         run_loop(
             &mut s,
