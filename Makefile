@@ -53,17 +53,20 @@ firmware:
 		target/thumbv6m-none-eabi/release/nod-bridge-rp-pico
 
 ## The examples (the searches and bench_bridge) are compiled by lint's clippy, not linked here.
+## The test files `stress` runs beside a load are run there, not twice.
+STRESSED := bridge_chain speak
+TEST_FILES := $(filter-out $(STRESSED),$(basename $(notdir $(wildcard tests/*.rs sim/tests/*.rs))))
 unit:
-	$(CARGO) test --workspace --release --features nod/sim --lib --bins --tests
+	$(CARGO) test --workspace --release --features nod/sim --lib --bins $(addprefix --test ,$(TEST_FILES))
 	# The patched dynamixel2's own tests, nod's stuffing cases among them (NOD-PATCH.md).
 	$(CARGO) test --manifest-path vendor/dynamixel2/Cargo.toml --release --lib --target-dir target
 	# tests/speak.rs's hardware twins, through `nod sim`'s pty as through a robot's port.
 	scripts/hardware_twins_on_sim
 
-## The bridge and speak tests once more, beside `stress-ng --cpu 4` (a busy robot computer):
-## they must hold there too (`scripts/stress_tests 20 …` for the 20-run check).
+## The bridge and speak tests, beside `stress-ng --cpu 4` (a busy robot computer): they must
+## hold there (`scripts/stress_tests 20 …` for the 20-run check).
 stress:
-	scripts/stress_tests 1 bridge_chain speak
+	scripts/stress_tests 1 $(STRESSED)
 
 ## nod for Python (python/): its wheel built with maturin in the workspace's target/ (so it
 ## reuses what `unit` compiled), installed into .venv, and pytest against it, the `nod` binary the

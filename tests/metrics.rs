@@ -149,6 +149,8 @@ fn every_clip_score_matches_numpy_scipy_and_sklearn() {
         close(s.amplitude_ratio, "amplitude_ratio", 1e-6);
         close(s.velocity_ratio, "velocity_ratio", 1e-6);
         close(s.speed_deg_s, "speed_deg_s", 1e-6);
+        close(s.axis_coupling, "axis_coupling", 1e-6);
+        close(s.axis_corr_error, "axis_corr_error", 1e-6);
         close(s.beat_consistency, "beat_consistency", 1e-9);
         close(s.beat_control, "beat_control", 1e-9);
         close(

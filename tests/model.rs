@@ -489,6 +489,31 @@ fn leave_one_speaker_out_holds_out_every_clip_of_the_speaker() {
     }
 }
 
+/// `--by-source` holds out one MANIFEST.tsv `group` per fold, and a corpus without that column
+/// is refused with the reason (not evaluated by speaker instead).
+#[test]
+fn leave_one_source_out_needs_the_group_column_and_folds_by_it() {
+    let dir = tempfile::tempdir().expect("tmp");
+    synthetic_corpus(dir.path(), true); // a manifest without `group`
+    let err = run_err(&["eval", "--corpus", s(dir.path()), "--by-source"]);
+    assert!(err.contains("needs a `group` column"), "{err}");
+    std::fs::write(
+        dir.path().join("MANIFEST.tsv"),
+        "clip\tspeaker\tsplit\tgroup\nplain\ta\ttrain\tone\nquiet\tb\ttrain\tone\n\
+         reversed\tc\ttest\ttwo\n",
+    )
+    .expect("manifest");
+    let table = run_ok(&[
+        "eval",
+        "--corpus",
+        s(dir.path()),
+        "--by-source",
+        "--epochs",
+        "5",
+    ]);
+    assert!(table.contains("leave-one-source-out (2 folds)"), "{table}");
+}
+
 #[test]
 fn nod_train_gives_a_prosody_model_its_neck_or_refuses_why_not() {
     let dir = tempfile::tempdir().expect("tmp");

@@ -10,7 +10,8 @@ fuzz_target!(|data: &[u8]| {
     }
     if let Ok(rows) = nod::corpus::parse_manifest(data, Path::new("MANIFEST.tsv")) {
         for (i, r) in rows.iter().enumerate() {
-            assert!(!r.0.is_empty() && rows[..i].iter().all(|o| o.0 != r.0));
+            assert!(!r.clip.is_empty() && rows[..i].iter().all(|o| o.clip != r.clip));
+            assert!(r.group.as_ref().is_none_or(|g| !g.is_empty()));
         }
     }
 });

@@ -27,6 +27,11 @@ pub struct Args {
     /// One fold per speaker (MANIFEST.tsv's `speaker` column): no test speaker is ever trained on.
     #[arg(long, conflicts_with_all = ["folds", "model"])]
     by_speaker: bool,
+    /// One fold per source (MANIFEST.tsv's `group` column, the recording collection): no
+    /// recording, tracker or style of the test source is ever trained on. The protocol that
+    /// says how the motion carries to voices from elsewhere.
+    #[arg(long, conflicts_with_all = ["folds", "model", "by_speaker"])]
+    by_source: bool,
     /// Write the table as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -51,7 +56,7 @@ pub struct Args {
     /// With --train / --folds: train on the low-latency features (`nod train --low-latency`).
     #[arg(long, conflicts_with_all = ["model", "features"])]
     low_latency: bool,
-    /// With --train / --folds / --by-speaker: the front end to train on (standard, low-latency, prosody,
+    /// With --train / --folds / --by-speaker / --by-source: the front end to train on (standard, low-latency, prosody,
     /// prosody-live, blend, blend-live).
     #[arg(long, value_enum, default_value_t = FeatureSet::Standard, conflicts_with = "model")]
     features: FeatureSet,
@@ -62,14 +67,14 @@ pub fn run(args: &Args) -> Result<()> {
     if args.model.is_some() && args.folds.is_some() {
         bail!("--model cannot be combined with --folds (every fold trains its own network)");
     }
-    let model = if args.train || args.folds.is_some() || args.by_speaker {
+    let model = if args.train || args.folds.is_some() || args.by_speaker || args.by_source {
         None
     } else {
         match nod::model::load_or(args.model.as_deref(), nod::model::Bundled::Default)? {
             Predictor::Network(m) => Some(m),
             Predictor::Hmm(_) => bail!(
                 "--model {}: a trajectory-HMM model; --model takes a network (the hmm-… rows \
-                 train their systems per fold: use --train, --folds or --by-speaker)",
+                 train their systems per fold: use --train, --folds, --by-speaker or --by-source)",
                 args.model
                     .as_deref()
                     .unwrap_or(std::path::Path::new(""))
@@ -93,6 +98,7 @@ pub fn run(args: &Args) -> Result<()> {
     let protocol = match args.folds {
         Some(k) => Protocol::Folds(k),
         None if args.by_speaker => Protocol::Speakers,
+        None if args.by_source => Protocol::Sources,
         None => Protocol::ManifestSplit,
     };
     let cfg = EvalConfig::new(protocol, args.train, training, args.seed)

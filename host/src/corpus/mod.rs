@@ -75,6 +75,9 @@ pub struct Clip {
     pub name: String,
     /// Speaker from the manifest, or the clip name.
     pub speaker: String,
+    /// The source recording collection from the manifest's `group` column (clips of one
+    /// group share recordings, tracker and style): `None` without that column.
+    pub group: Option<String>,
     /// Manifest split.
     pub split: Split,
     /// 16 kHz mono audio.
@@ -106,6 +109,7 @@ impl Clip {
         Self {
             name: name.into(),
             speaker: name.into(),
+            group: None,
             split: Split::Train,
             audio: vec![],
             features,
@@ -268,7 +272,8 @@ pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Corpus, CorpusError> {
     }
     let manifest = read_manifest(&dir.join("MANIFEST.tsv"))?;
     if let Some(rows) = &manifest
-        && let Some((missing, _, _)) = rows.iter().find(|r| !names.contains(&r.0))
+        && let Some(ManifestRow { clip: missing, .. }) =
+            rows.iter().find(|r| !names.contains(&r.clip))
     {
         return Err(CorpusError::Manifest {
             manifest: dir.join("MANIFEST.tsv"),
@@ -282,10 +287,10 @@ pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Corpus, CorpusError> {
     for name in names {
         let entry = manifest
             .as_ref()
-            .and_then(|m| m.iter().find(|e| e.0 == name));
-        let (split, speaker) = match (&manifest, entry) {
-            (None, _) => (Split::Eval, name.clone()),
-            (Some(_), Some((_, split, speaker))) => (*split, speaker.clone()),
+            .and_then(|m| m.iter().find(|e| e.clip == name));
+        let (split, speaker, group) = match (&manifest, entry) {
+            (None, _) => (Split::Eval, name.clone(), None),
+            (Some(_), Some(row)) => (row.split, row.speaker.clone(), row.group.clone()),
             (Some(_), None) => {
                 return Err(CorpusError::Manifest {
                     manifest: dir.join("MANIFEST.tsv"),
@@ -293,7 +298,9 @@ pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Corpus, CorpusError> {
                 });
             }
         };
-        clips.push(load_clip(&clips_dir, &name, split, speaker, opts)?);
+        let mut clip = load_clip(&clips_dir, &name, split, speaker, opts)?;
+        clip.group = group;
+        clips.push(clip);
     }
     Ok(Corpus {
         root: dir.to_path_buf(),
@@ -302,8 +309,21 @@ pub fn load(dir: &Path, opts: &LoadOptions) -> Result<Corpus, CorpusError> {
     })
 }
 
-/// (clip, split, speaker) rows of a manifest.
-pub type ManifestRows = Vec<(String, Split, String)>;
+/// One row of a manifest.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ManifestRow {
+    /// The clip's file stem.
+    pub clip: String,
+    /// Train or test.
+    pub split: Split,
+    /// Its speaker (the clip's name without a `speaker` column).
+    pub speaker: String,
+    /// Its source recording collection (`group` column), if the manifest has one.
+    pub group: Option<String>,
+}
+
+/// The rows of a manifest.
+pub type ManifestRows = Vec<ManifestRow>;
 
 /// The manifest at `path`, or `None` when there is none.
 fn read_manifest(path: &Path) -> Result<Option<ManifestRows>, CorpusError> {
@@ -318,7 +338,7 @@ fn read_manifest(path: &Path) -> Result<Option<ManifestRows>, CorpusError> {
     }
 }
 
-/// Parses a tab-separated manifest (`clip`, `split` and optionally `speaker` columns) from
+/// Parses a tab-separated manifest (`clip`, `split`, optionally `speaker` and `group` columns) from
 /// `file` (`path` names it in errors): every row a clip named once, `train` or `test`.
 pub fn parse_manifest(file: impl std::io::Read, path: &Path) -> Result<ManifestRows, CorpusError> {
     let err = |detail: String| CorpusError::Manifest {
@@ -338,6 +358,7 @@ pub fn parse_manifest(file: impl std::io::Read, path: &Path) -> Result<ManifestR
         return Err(err("needs `clip` and `split` columns".into()));
     };
     let c_speaker = col("speaker");
+    let c_group = col("group");
     let mut rows: ManifestRows = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| err(format!("cannot be read: {e}")))?;
@@ -350,7 +371,7 @@ pub fn parse_manifest(file: impl std::io::Read, path: &Path) -> Result<ManifestR
         if clip.is_empty() {
             return Err(err(format!("line {line}: no clip name")));
         }
-        if rows.iter().any(|r| r.0 == clip) {
+        if rows.iter().any(|r| r.clip == clip) {
             return Err(err(format!("line {line}: clip {clip} is listed twice")));
         }
         let split = match get(c_split) {
@@ -367,7 +388,16 @@ pub fn parse_manifest(file: impl std::io::Read, path: &Path) -> Result<ManifestR
             Some(who) => who.to_string(),
             None => clip.to_string(),
         };
-        rows.push((clip.to_string(), split, speaker));
+        let group = match c_group.map(get) {
+            Some("") => return Err(err(format!("line {line}: clip {clip} has no group"))),
+            g => g.map(str::to_string),
+        };
+        rows.push(ManifestRow {
+            clip: clip.to_string(),
+            split,
+            speaker,
+            group,
+        });
     }
     Ok(rows)
 }
@@ -432,6 +462,7 @@ fn load_clip(
     Ok(Clip {
         name: name.to_string(),
         speaker,
+        group: None,
         split,
         voiced: frames.iter().map(|f| f.voiced).collect(),
         log_energy: frames.iter().map(|f| f.log_energy).collect(),

@@ -22,7 +22,11 @@
 //!   motion onset within −100..+300 ms, over the same share with the motion shifted at random
 //!   (25 shifts): 1.0 = chance;
 //! - `amplitude_ratio` and `velocity_ratio`: the prediction's standard deviation (median over
-//!   axes) and mean 25 Hz angular speed over the real motion's (1 = as lively as the speaker).
+//!   axes) and mean 25 Hz angular speed over the real motion's (1 = as lively as the speaker);
+//! - `axis_coupling`: the mean |Pearson r| between the prediction's own axes (pitch–yaw,
+//!   pitch–roll, yaw–roll) on the valid frames — one signal driving three joints scores near 1,
+//!   a person's head about a third; `axis_corr_error` the mean |r_pred − r_real| over the three
+//!   pairs, how far the axes' relations are from the speaker's (0 = the same).
 //!
 //! Over clips, every score is averaged arithmetically except the amplitude and velocity ratios,
 //! which are averaged geometrically.
@@ -46,7 +50,7 @@ const MIN_SHIFT_FRAMES: usize = 200;
 pub const BEAT_SIGMA_S: f64 = 0.1;
 
 /// Number of per-clip scores.
-pub const N_SCORES: usize = 19;
+pub const N_SCORES: usize = 21;
 
 /// Names of the scores, as in the JSON.
 pub const SCORE_NAMES: [&str; N_SCORES] = [
@@ -69,6 +73,8 @@ pub const SCORE_NAMES: [&str; N_SCORES] = [
     "amplitude_ratio",
     "velocity_ratio",
     "speed_deg_s",
+    "axis_coupling",
+    "axis_corr_error",
 ];
 
 /// One clip's scores (`None` where a measure is undefined, e.g. CCA of a constant).
@@ -108,6 +114,10 @@ pub struct Scores {
     pub velocity_ratio: Option<f64>,
     /// Mean angular speed, °/s (25 Hz).
     pub speed_deg_s: Option<f64>,
+    /// Mean |r| between the prediction's axes.
+    pub axis_coupling: Option<f64>,
+    /// Mean |r_pred − r_real| over the axis pairs.
+    pub axis_corr_error: Option<f64>,
 }
 
 impl Scores {
@@ -133,6 +143,8 @@ impl Scores {
             self.amplitude_ratio,
             self.velocity_ratio,
             self.speed_deg_s,
+            self.axis_coupling,
+            self.axis_corr_error,
         ]
     }
 
@@ -156,6 +168,8 @@ impl Scores {
             amplitude_ratio: v[16],
             velocity_ratio: v[17],
             speed_deg_s: v[18],
+            axis_coupling: v[19],
+            axis_corr_error: v[20],
         }
     }
 
@@ -455,6 +469,17 @@ pub fn score(pred: &[Angles], reference: &Reference<'_>, seed: u64) -> Scores {
         .collect();
     let speed_pred = kinematics::mean(&k.speed);
     let speed_truth = kinematics::mean(&truth_kinematics.speed);
+    let pairs = |x: &[Angles]| AXIS_PAIRS.map(|(a, b)| pearson(&axis(x, a), &axis(x, b)));
+    let (pred_pairs, truth_pairs) = (pairs(pred), pairs(truth));
+    let mean3 = |v: [Option<f64>; 3]| -> Option<f64> {
+        Some(
+            v.iter()
+                .map(|x| x.ok_or(()))
+                .sum::<Result<f64, ()>>()
+                .ok()?
+                / 3.0,
+        )
+    };
     Scores {
         mse: Some(se_std / m),
         rmse_deg: Some((se_deg / m).sqrt()),
@@ -476,8 +501,15 @@ pub fn score(pred: &[Angles], reference: &Reference<'_>, seed: u64) -> Scores {
             _ => None,
         },
         speed_deg_s: speed_pred,
+        axis_coupling: mean3(pred_pairs.map(|r| r.map(f64::abs))),
+        axis_corr_error: mean3(std::array::from_fn(|i| {
+            Some((pred_pairs[i]? - truth_pairs[i]?).abs())
+        })),
     }
 }
+
+/// The axis pairs whose correlations are compared: pitch–yaw, pitch–roll, yaw–roll.
+const AXIS_PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
 
 /// Scores that are ratios of the prediction's liveliness to the speaker's (1 = as lively):
 /// averaged geometrically, since a mean of ratios is dominated by the clips whose denominator

@@ -30,6 +30,9 @@ pub enum Protocol {
     Folds(usize),
     /// One fold per speaker: every clip of the test speaker is held out.
     Speakers,
+    /// One fold per source (MANIFEST.tsv's `group`: the recording collection): every clip of
+    /// the test source is held out, so no recording, tracker or style of it is trained on.
+    Sources,
 }
 
 /// What to evaluate.
@@ -206,6 +209,34 @@ fn model_stats(m: &Model) -> FoldStats {
     }
 }
 
+/// Training and test clips per fold.
+type Folds<'c> = Vec<(Vec<&'c Clip>, Vec<&'c Clip>)>;
+
+/// One fold per value of `key` (sorted), its clips held out; `flag` and `column` name the
+/// protocol and the manifest column in the error when there are fewer than two values.
+fn leave_one_out<'c>(
+    corpus: &'c Corpus,
+    flag: &str,
+    column: &str,
+    key: impl Fn(&Clip) -> Option<&str>,
+) -> Result<Folds<'c>, EvalError> {
+    let mut values: Vec<&str> = corpus.clips.iter().filter_map(&key).collect();
+    values.sort_unstable();
+    values.dedup();
+    if values.len() < 2 {
+        return Err(EvalError::Protocol(format!(
+            "{flag}: needs clips of at least 2 {column}s (MANIFEST.tsv `{column}`)"
+        )));
+    }
+    Ok(values
+        .iter()
+        .map(|v| {
+            let (test, train) = corpus.clips.iter().partition(|c| key(c) == Some(*v));
+            (train, test)
+        })
+        .collect())
+}
+
 /// Runs the evaluation. `model` is used for `bp` when not training; `progress` hears about
 /// each fold.
 pub fn evaluate(
@@ -216,7 +247,7 @@ pub fn evaluate(
 ) -> Result<Report, EvalError> {
     neck_rows::check(cfg)?;
     let n = corpus.clips.len();
-    let folds: Vec<(Vec<&Clip>, Vec<&Clip>)> = match cfg.protocol {
+    let folds: Folds<'_> = match cfg.protocol {
         Protocol::ManifestSplit => {
             let train: Vec<&Clip> = corpus
                 .clips
@@ -252,29 +283,18 @@ pub fn evaluate(
                 })
                 .collect()
         }
-        Protocol::Speakers => {
-            let mut speakers: Vec<&str> = corpus.clips.iter().map(|c| c.speaker.as_str()).collect();
-            speakers.sort_unstable();
-            speakers.dedup();
-            if speakers.len() < 2 {
-                return Err(EvalError::Protocol(
-                    "--by-speaker: needs clips of at least 2 speakers (MANIFEST.tsv `speaker`)"
-                        .into(),
-                ));
+        Protocol::Speakers => leave_one_out(corpus, "--by-speaker", "speaker", |c| {
+            Some(c.speaker.as_str())
+        })?,
+        Protocol::Sources => {
+            if let Some(c) = corpus.clips.iter().find(|c| c.group.is_none()) {
+                return Err(EvalError::Protocol(format!(
+                    "--by-source: clip {} has no source: the corpus's MANIFEST.tsv needs a \
+                     `group` column (the recording collection each clip comes from)",
+                    c.name
+                )));
             }
-            speakers
-                .iter()
-                .map(|who| {
-                    let pick = |test: bool| -> Vec<&Clip> {
-                        corpus
-                            .clips
-                            .iter()
-                            .filter(|c| (c.speaker == *who) == test)
-                            .collect()
-                    };
-                    (pick(false), pick(true))
-                })
-                .collect()
+            leave_one_out(corpus, "--by-source", "group", |c| c.group.as_deref())?
         }
     };
     if folds.iter().any(|(_, test)| test.is_empty()) {
@@ -285,7 +305,10 @@ pub fn evaluate(
         }));
     }
     let needs_training = cfg.train
-        || matches!(cfg.protocol, Protocol::Folds(_) | Protocol::Speakers)
+        || matches!(
+            cfg.protocol,
+            Protocol::Folds(_) | Protocol::Speakers | Protocol::Sources
+        )
         || model.is_none();
     if needs_training && folds.iter().any(|(train, _)| train.is_empty()) {
         return Err(EvalError::Protocol(if corpus.has_manifest {
@@ -478,6 +501,7 @@ pub fn evaluate(
         Protocol::Folds(k) if k == n => format!("leave-one-clip-out ({k} folds)"),
         Protocol::Folds(k) => format!("{k}-fold over clips"),
         Protocol::Speakers => format!("leave-one-speaker-out ({} folds)", folds.len()),
+        Protocol::Sources => format!("leave-one-source-out ({} folds)", folds.len()),
     };
     Ok(Report {
         protocol,
@@ -514,4 +538,60 @@ fn hash(s: &str) -> u64 {
     s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn corpus(groups: &[Option<&str>]) -> Corpus {
+        let clips = groups
+            .iter()
+            .enumerate()
+            .map(|(i, g)| {
+                let mut c =
+                    Clip::synthetic(&format!("c{i}"), vec![[0.0; 42]; 4], vec![[0.0; 3]; 4]);
+                c.group = g.map(str::to_string);
+                c
+            })
+            .collect();
+        Corpus {
+            root: std::path::PathBuf::new(),
+            clips,
+            has_manifest: true,
+        }
+    }
+
+    /// Leave-one-source-out: a fold per source, its clips all held out and none trained on.
+    #[test]
+    fn a_source_is_held_out_whole() {
+        let c = corpus(&[Some("grid"), Some("hdtf"), Some("grid"), Some("tv")]);
+        let folds =
+            leave_one_out(&c, "--by-source", "group", |c| c.group.as_deref()).expect("two sources");
+        let names = |v: &[&Clip]| v.iter().map(|c| c.name.clone()).collect::<Vec<_>>();
+        let got: Vec<_> = folds
+            .iter()
+            .map(|(tr, te)| (names(tr), names(te)))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                (
+                    vec!["c1".into(), "c3".into()],
+                    vec!["c0".into(), "c2".into()]
+                ),
+                (
+                    vec!["c0".into(), "c2".into(), "c3".into()],
+                    vec!["c1".into()]
+                ),
+                (
+                    vec!["c0".into(), "c1".into(), "c2".into()],
+                    vec!["c3".into()]
+                ),
+            ]
+        );
+        let one = corpus(&[Some("grid"), Some("grid")]);
+        let e = leave_one_out(&one, "--by-source", "group", |c| c.group.as_deref());
+        assert!(e.is_err_and(|e| e.to_string().contains("at least 2 groups")));
+    }
 }

@@ -85,12 +85,14 @@ enum Better {
 }
 
 /// The measures a method is ranked on, each the way it is won.
-const MEASURES: [(&str, Better); 13] = [
+const MEASURES: [(&str, Better); 15] = [
     ("mse", Better::Lower),
     ("cca", Better::Higher),
     ("sync_gain", Better::Higher),
     ("r_pitch", Better::Higher),
-    ("beat_gain", Better::Higher),
+    // A head that stops on every stressed syllable is metronomic: a person's beat gain is the
+    // goal, not the most.
+    ("beat_gain", Better::LikeReal),
     ("onset_alignment", Better::Higher),
     ("amplitude_ratio", Better::LikeReal),
     ("velocity_ratio", Better::LikeReal),
@@ -99,6 +101,8 @@ const MEASURES: [(&str, Better); 13] = [
     ("hellinger_speed", Better::Lower),
     ("hellinger_accel", Better::Lower),
     ("frechet", Better::Lower),
+    ("axis_coupling", Better::LikeReal),
+    ("axis_corr_error", Better::Lower),
 ];
 
 fn value(m: &MethodResult, measure: &str) -> Option<f64> {
@@ -187,7 +191,7 @@ pub fn to_table(r: &Report) -> String {
     }
     out += "\nhow it moves, against the real motion's distribution\n";
     out += &format!(
-        "{:<22} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
+        "{:<22} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9} {:>8} {:>8}\n",
         "method",
         "amp",
         "vel",
@@ -197,12 +201,14 @@ pub fn to_table(r: &Report) -> String {
         "H_accel",
         "Fréchet",
         "jerk°/s³",
-        "diversity"
+        "diversity",
+        "coupling",
+        "axis err"
     );
     for m in &r.methods {
         let s = &m.mean;
         out += &format!(
-            "{:<22} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9}\n",
+            "{:<22} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9} {:>8} {:>8}\n",
             m.name,
             f(s.amplitude_ratio),
             f(s.velocity_ratio),
@@ -213,10 +219,12 @@ pub fn to_table(r: &Report) -> String {
             f(m.frechet),
             s.jerk_deg_s3.map_or("—".into(), |v| format!("{v:.0}")),
             f(m.diversity_deg),
+            f(s.axis_coupling),
+            f(s.axis_corr_error),
         );
     }
     let best = best_per_measure(r);
-    out += "\nbest (amp, vel, still, jerk: closest to the real motion's)\n";
+    out += "\nbest (amp, vel, still, jerk, beat gain, coupling: closest to the real motion's)\n";
     for (measure, method) in &best {
         out += &format!("  {measure:<16} {method}\n");
     }
