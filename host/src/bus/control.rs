@@ -244,6 +244,9 @@ pub struct Summary {
     /// The longest a servo's reply took, seconds (0 through a bridge, which reads the servos
     /// itself): what robot.toml's `reply_timeout_ms` must cover.
     pub max_reply_s: f64,
+    /// The most nod's thread was late at the close of a reply window, seconds: how far a busy
+    /// computer held the loop up.
+    pub max_late_s: f64,
     /// The loop thread's scheduling (`None` on a lockstep clock, which asks for none).
     pub scheduling: Option<crate::sched::Scheduling>,
     /// How far each joint's present position went past its limit, degrees (0: never).
@@ -263,6 +266,7 @@ impl Summary {
         self.setpoints = stats.setpoints;
         self.max_silence_s = stats.max_silence_us as f64 * 1e-6;
         self.max_reply_s = stats.max_reply_us as f64 * 1e-6;
+        self.max_late_s = stats.max_late_us as f64 * 1e-6;
     }
 
     /// Records one setpoint: its angles, the peaks, the time at a limit.

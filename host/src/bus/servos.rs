@@ -4,7 +4,7 @@
 //! again on its own, so one timeout is retried before a servo counts as lost.
 
 use super::error::write_error;
-pub use super::error::{BusError, BusStats, hardware_error_names};
+pub use super::error::{BusError, BusStats, LATE_NOTE_MS, hardware_error_names};
 use super::transfer::Link;
 pub use super::transfer::Timing;
 use dynamixel2::instructions::SyncWriteData;

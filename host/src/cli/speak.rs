@@ -148,6 +148,13 @@ fn print_summary(s: &Summary, period_s: Option<f64>, target: &str) {
             s.max_reply_s * 1e3
         );
     }
+    if s.max_late_s * 1e3 >= f64::from(nod::bus::servos::LATE_NOTE_MS) {
+        eprintln!(
+            "nod speak: nod's loop was late by up to {:.0} ms at the close of a reply window: the \
+             computer is busy (README: \"Timing on a busy computer\")",
+            s.max_late_s * 1e3
+        );
+    }
     if s.held_periods > 0 {
         eprintln!(
             "nod speak: held the goals for {} control periods while the sound stood still",
