@@ -199,8 +199,24 @@ fn a_vanished_servo_goes_silent_and_the_port_can_go_away() {
     }
     let present = sync_read_present(&mut bus);
     assert!(present[0].is_ok() && present[1].is_err(), "{present:?}");
+    // The port goes at the 20th period. The server may get there while the client's later
+    // writes are still in the pty's buffer or after: a write to the gone port is an I/O
+    // error, never a hang.
     for _ in 0..20 {
-        sync_write_goals(&mut bus, [2048; 3]);
+        let data: Vec<_> = IDS
+            .iter()
+            .map(|&motor_id| SyncWriteData {
+                motor_id,
+                data: 2048u32.to_le_bytes(),
+            })
+            .collect();
+        match bus.sync_write(addr::GOAL_POSITION, 4, &data) {
+            Ok(()) => {}
+            Err(dynamixel2::WriteError::Write(_) | dynamixel2::WriteError::DiscardBuffer(_)) => {
+                break;
+            }
+            Err(e) => panic!("sync write: {e}"),
+        }
     }
     // The port is gone: reads fail (no hang), and the server says why it stopped.
     assert!(bus.ping(2).is_err());
