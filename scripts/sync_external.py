@@ -6,7 +6,7 @@ comes from nod's own timestamps.
 
     sync_external.py record OUT.npz            # until SIGINT/SIGTERM; JACK_DEFAULT_SERVER names the server
     sync_external.py offsets --wav SPEECH.wav --recording REC.npz --goals RUN.csv \
-        --reference REF.csv [--period-ms 10] [--settle-s 2] [--csv OUT.csv]
+        --reference REF.csv [--period-ms 10] [--settle-s 2] [--csv OUT.csv] [--first-byte F]
 
 record: a JACK client whose input is connected to every port feeding system:playback_1 (the
 sound nod plays through ALSA's jack plugin, as the device receives it), storing each cycle's
@@ -92,7 +92,13 @@ def record(out):
         # Whatever feeds the first playback channel (nod plays mono on both).
         for p in client.get_all_connections("system:playback_1"):
             if p.name not in connected:
-                client.connect(p, port)
+                try:
+                    client.connect(p, port)
+                except jack.JackError:
+                    # Gone between the listing and the connection: a client that opened the
+                    # device only to see what it takes (nod probes its period so) and played
+                    # nothing.
+                    continue
                 connected.add(p.name)
         time.sleep(0.005)
     client.deactivate()
@@ -130,10 +136,18 @@ def cycle_starts(rec):
     return base + frames / float(rec["rate"])
 
 
+def loud_windows(x, n, loud):
+    """How many n-sample windows of x are louder (RMS) than `loud`."""
+    w = x[:len(x) // n * n].reshape(-1, n)
+    return int(np.sum(np.sqrt(np.mean(w ** 2, axis=1)) > loud))
+
+
 def heard_times(wav, rec):
     """(file time, monotonic time it was heard, match score) of each located stretch of the
     file: 0.2 s chunks found anywhere in the recording, then 20 ms pieces found within 0.4 s
-    of their chunk's place (a freeze moves everything after it: the pieces find where)."""
+    of their chunk's place (a freeze moves everything after it: the pieces find where). And
+    the recording's loud 20 ms windows over the file's: 1 when nothing was dropped or doubled
+    (pauses add silence, not speech)."""
     import soundfile
     from scipy.signal import correlate, resample_poly
 
@@ -179,7 +193,8 @@ def heard_times(wav, rec):
             f = locate(p, small, p + lag - window, p + lag + window)
             if f is not None:
                 out.append((p / rate, heard(f[0]), f[1]))
-    return out
+    loud_ratio = loud_windows(s, small, loud) / max(1, loud_windows(y, small, loud))
+    return out, loud_ratio
 
 
 def content_shift(run, ref, period, settle_s):
@@ -201,7 +216,7 @@ def content_shift(run, ref, period, settle_s):
 
 def offsets(a):
     rec = np.load(a.recording)
-    located = heard_times(a.wav, rec)
+    located, loud_ratio = heard_times(a.wav, rec)
     if not located:
         raise SystemExit("the speech was not found in the recording")
     t_run, g_run = read_goals(a.goals)
@@ -210,6 +225,9 @@ def offsets(a):
     shift_s, residual = content_shift(g_run[1:], g_ref[1:], period, a.settle_s)
     chunk_t = np.array([c[0] for c in located])
     chunk_heard = np.array([c[1] for c in located])
+    # A stretch heard sooner after the one before than the file has between them: sound
+    # skipped (dropped). Pauses only make the gap longer.
+    skips = int(np.sum(np.diff(chunk_heard) - np.diff(chunk_t) < -0.005))
     rows = []
     # Row 0 is the start (goals := present); setpoint k (row k) carries the motion the
     # reference has for file time k × period + shift.
@@ -232,6 +250,12 @@ def offsets(a):
         "content_shift_ms": 1e3 * shift_s,
         "content_residual_ticks": residual,
         "chunks_located": len(located),
+        "loud_ratio": loud_ratio,
+        # When the file's first moment was heard (from its first located stretch) after the
+        # stream's first byte of sound was written, if the feeder said when that was.
+        "first_sound_ms": (1e3 * (chunk_heard[0] - chunk_t[0] - float(open(a.first_byte).read()))
+                           if a.first_byte else None),
+        "skips": skips,
         "clock_drift_ms": 1e3 * (float(rec["offset_after_s"]) - float(rec["offset_before_s"])),
         "latency_frames": int(rec["latency_frames"]),
     }
@@ -254,6 +278,7 @@ def main():
     o.add_argument("--period-ms", type=float, default=10.0)
     o.add_argument("--settle-s", type=float, default=2.0)
     o.add_argument("--csv")
+    o.add_argument("--first-byte", help="a file holding when a stream's first byte was written")
     a = p.parse_args()
     if a.cmd == "record":
         record(a.out)

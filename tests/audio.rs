@@ -392,7 +392,7 @@ fn measured_from_outside_the_goals_reach_the_servos_with_the_sound_that_was_play
         .env("NOD", env!("CARGO_BIN_EXE_nod"))
         .env(
             "MODES",
-            "playback playback-uncorrected wall playback-freeze wall-freeze",
+            "playback playback-uncorrected wall playback-freeze wall-freeze stream stream-stall",
         )
         .env("SUMMARY", &summary)
         .output()
@@ -416,6 +416,8 @@ fn measured_from_outside_the_goals_reach_the_servos_with_the_sound_that_was_play
         "wall",
         "playback-freeze",
         "wall-freeze",
+        "stream",
+        "stream-stall",
     ] {
         // The run's goals were identified by their content (the reference run's motion).
         assert!(
@@ -442,6 +444,30 @@ fn measured_from_outside_the_goals_reach_the_servos_with_the_sound_that_was_play
     // queued stretch included), while the naive schedule runs on ~300 ms ahead of it.
     assert!(figure("playback-freeze", "abs_p95_ms") <= 20.0, "{said}");
     assert!(figure("wall-freeze", "median_ms") < -200.0, "{said}");
+    // A stream, as a TTS writes it to a pipe: in sync by the same goal, and every stretch of
+    // the speech heard once: none skipped, as much loud sound as the file has (the pauses add
+    // only silence; the stream runs measured 0.983 to 1.042 of the file's, the windows falling
+    // differently on the sound; 0.2 s of speech played twice would add about 8 %).
+    for mode in ["stream", "stream-stall"] {
+        assert!(figure(mode, "mean_ms").abs() <= 10.0, "{mode}: {said}");
+        assert!(figure(mode, "abs_p95_ms") <= 20.0, "{mode}: {said}");
+        assert_eq!(figure(mode, "skips"), 0.0, "{mode}: {said}");
+        for key in ["loud_ratio_min", "loud_ratio_max"] {
+            let r = figure(mode, key);
+            assert!((0.97..=1.06).contains(&r), "{mode} {key} {r}: {said}");
+        }
+    }
+    // The first word is heard the hold after it came, plus at most what is between: the
+    // feeder's 20 ms chunk, nod's hold of one 16 ms callback and the device's queue of two,
+    // and JACK's 10.7 ms (80 ms in all; measured quiet: 42–44 ms without a hold, 220–222 ms
+    // with 200 ms).
+    for (mode, hold_ms) in [("stream", 0.0), ("stream-stall", 200.0)] {
+        let first = figure(mode, "first_sound_ms_max");
+        assert!(first - hold_ms <= 80.0, "{mode}: first sound {first} ms: {said}");
+    }
+    // The stall made the sound wait (and the head with it), and nod said so.
+    let stall_said = v["stream-stall"]["said"].as_str().unwrap_or_default();
+    assert!(stall_said.contains("the speech paused"), "{stall_said}");
 }
 
 /// The sound device freezes for 300 ms mid-sentence (jackd stopped with SIGSTOP, as a stalled
@@ -497,13 +523,14 @@ fn when_the_sound_freezes_the_head_waits_for_it() {
         .and_then(|r| r.split_whitespace().next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no hold reported:\n{said}"));
-    // At least half the freeze (the stall is seen within ~100 ms of the last callback). At
-    // most the freeze plus 250 ms: on a loaded machine late callbacks are waited for too
-    // (CI once held 44 periods for one 292 ms jump). Holding on after the sound resumed would
-    // make the goals late, which the sync measure below catches.
-    let frozen_periods = (frozen_ms / 10.0) as u64;
+    // The head waited: at least half the freeze (the stall is seen within ~100 ms of the last
+    // callback). No upper bound here: on a loaded machine jackd (not real-time) resumes late and
+    // the sound stands still for longer than the signals' 300 ms (beside `stress-ng --cpu 4`:
+    // 60 to 79 periods held for a 307 ms freeze, with goals 0.05 ms from the sound), so how long
+    // the head may hold is what the sound did, which the sync measure below checks: holding on
+    // after the sound resumed would make the goals late.
     assert!(
-        (15..=frozen_periods + 25).contains(&held),
+        held >= 15,
         "froze {frozen_ms:.0} ms, held {held} periods\n{said}"
     );
     // Still in sync, by the issue's measures, over every setpoint whose sound's time is known.
@@ -516,5 +543,108 @@ fn when_the_sound_freezes_the_head_waits_for_it() {
     assert!(
         mean.abs() <= 10.0 && p95 <= 20.0,
         "mean {mean} ms, p95 {p95} ms\n{said}"
+    );
+}
+
+/// `nod speak -` on the simulated head with the paced JACK device, fed by `feed` (a shell
+/// pipeline writing the stream to standard output); what it said, whether it succeeded, and
+/// its telemetry's rows.
+fn speak_stream(tag: &str, feed: &str, args: &[&str]) -> (bool, String, Vec<Vec<f64>>) {
+    let jack = Jack::start(tag);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let conf = dir.path().join("jack.conf");
+    std::fs::write(&conf, JACK_CONF).expect("conf");
+    let nod = env!("CARGO_BIN_EXE_nod");
+    let out = Command::new("bash")
+        .current_dir(dir.path())
+        .env("ALSA_CONFIG_PATH", &conf)
+        .env("JACK_DEFAULT_SERVER", &jack.name)
+        .arg("-c")
+        .arg(format!(
+            "set -o pipefail; {feed} | '{nod}' speak - --telemetry t.csv {}",
+            args.join(" ")
+        ))
+        .output()
+        .expect("bash runs");
+    let said = String::from_utf8_lossy(&out.stderr).into_owned();
+    let rows = std::fs::read_to_string(dir.path().join("t.csv"))
+        .map(|csv| support::parse_csv(&csv).1)
+        .unwrap_or_default();
+    (out.status.success(), said, rows)
+}
+
+/// A real text-to-speech engine's stream (espeak-ng writes a WAV header whose sizes are
+/// placeholders to a pipe): played as it arrives, the head moving with it in sync, by nod's
+/// own measure over the simulated servos' goal arrivals (`tests/audio.rs`'s outside measure
+/// covers streams too), and back at neutral at the end.
+#[test]
+fn a_tts_stream_is_spoken_as_it_arrives_with_the_head_in_sync() {
+    let _one = serial();
+    let (ok, said, rows) = speak_stream(
+        "tts",
+        "espeak-ng --stdout 'The head moves with the voice, nodding on the stressed words, and is still in the pauses.'",
+        &["--lead-ms", "0", "--sync-log", "sync.csv"],
+    );
+    assert!(ok, "{said}");
+    assert!(
+        said.contains("waiting for speech on standard input"),
+        "{said}"
+    );
+    assert!(
+        said.contains("ready: the stream (22050 Hz, 1 channel)"),
+        "{said}"
+    );
+    let sync = said
+        .lines()
+        .find(|l| l.contains("goal arrival − audio heard"))
+        .unwrap_or_else(|| panic!("no sync figures:\n{said}"));
+    let figure = |key: &str| -> f64 {
+        sync.split(key)
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{key} in {sync}"))
+    };
+    let setpoints = figure("over ");
+    assert!(setpoints > 300.0, "{sync}");
+    assert!(figure("mean ").abs() <= 10.0, "{sync}");
+    assert!(figure("p95 ") <= 20.0, "{sync}");
+    let moved = rows.iter().map(|r| r[1].abs()).fold(0.0f64, f64::max);
+    assert!(
+        moved > 0.5,
+        "the head nodded with the voice: peak pitch {moved}°"
+    );
+    let last = rows.last().expect("telemetry");
+    assert!(
+        last[1..4].iter().all(|a| a.abs() < 0.1),
+        "ends at neutral: {last:?}"
+    );
+}
+
+/// A stream that turns bad mid-speech (a float sample that is not a sound): the sound stops,
+/// the head eases to neutral, and nod says why and fails.
+#[test]
+fn a_stream_that_turns_bad_mid_speech_stops_at_neutral_with_the_reason() {
+    let _one = serial();
+    let feed = r#"python3 -c '
+import math, struct, sys
+o = sys.stdout.buffer
+o.write(b"RIFF\xff\xff\xff\xffWAVEfmt " + struct.pack("<IHHIIHH", 16, 3, 1, 16000, 64000, 4, 32) + b"data\xff\xff\xff\xff")
+o.write(b"".join(struct.pack("<f", 0.3 * math.sin(i * 0.05) * (1 + math.sin(i / 800))) for i in range(24000)))
+o.write(struct.pack("<f", float("nan")) * 100)
+o.flush()
+'"#;
+    let (ok, said, rows) = speak_stream("bad", feed, &[]);
+    assert!(!ok, "{said}");
+    assert!(said.contains("holds NaN"), "{said}");
+    assert!(said.contains("eased to neutral"), "{said}");
+    assert!(
+        said.contains("simulated head:"),
+        "the run's summary:\n{said}"
+    );
+    let last = rows.last().expect("telemetry");
+    assert!(
+        last[1..4].iter().all(|a| a.abs() < 0.1),
+        "ends at neutral: {last:?}"
     );
 }

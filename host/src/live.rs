@@ -188,6 +188,8 @@ pub struct LiveTargets<'m> {
     end_s: f64,
     keep_predictions: bool,
     taken: u64,
+    /// How far past the loop's time a paced source is read, seconds.
+    read_ahead_s: f64,
     /// What happened.
     pub stats: LiveStats,
 }
@@ -234,6 +236,7 @@ impl<'m> LiveTargets<'m> {
             end_s: f64::INFINITY,
             keep_predictions,
             taken: 0,
+            read_ahead_s: 0.0,
             stats: LiveStats {
                 hop_s: Vec::with_capacity(600 * 100),
                 predictions: Vec::with_capacity(if keep_predictions { 600 * 100 } else { 0 }),
@@ -242,6 +245,13 @@ impl<'m> LiveTargets<'m> {
             },
             source,
         })
+    }
+
+    /// Reads a paced source `s` seconds past the loop's time: a stream whose sound is held
+    /// back before it plays has that much of the voice to come, and the model's frame for the
+    /// sound being heard needs its features' lookahead of it.
+    pub fn read_ahead(&mut self, s: f64) {
+        self.read_ahead_s = s.max(0.0);
     }
 
     /// Frames between a feature frame and the model's decision on it: the HMM decoder's lag,
@@ -269,7 +279,7 @@ impl<'m> LiveTargets<'m> {
         self.raw.clear();
         let mut n = self.source.samples.slots().min(self.raw.capacity());
         if self.source.paced {
-            let due = (t_s.max(0.0) * f64::from(self.source.rate)) as u64;
+            let due = ((t_s + self.read_ahead_s).max(0.0) * f64::from(self.source.rate)) as u64;
             n = n.min(due.saturating_sub(self.taken) as usize);
         }
         self.taken += n as u64;

@@ -58,6 +58,30 @@ enum Keep {
     Thread(#[allow(dead_code)] std::thread::JoinHandle<()>),
 }
 
+impl Source {
+    /// A source that a reader thread of the caller's fills (a speech stream's,
+    /// [`super::incoming`]), taken no faster than its rate.
+    pub(super) fn from_thread(
+        samples: rtrb::Consumer<f32>,
+        rate: u32,
+        ended: Arc<AtomicBool>,
+        errors: Arc<AtomicU64>,
+        lost: Arc<AtomicBool>,
+        thread: std::thread::JoinHandle<()>,
+    ) -> Self {
+        Self {
+            samples,
+            rate,
+            ended,
+            dropped: Arc::new(AtomicU64::new(0)),
+            errors,
+            lost,
+            paced: true,
+            _keep: Keep::Thread(thread),
+        }
+    }
+}
+
 impl std::fmt::Debug for Source {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Source").field("rate", &self.rate).finish()

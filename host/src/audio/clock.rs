@@ -4,9 +4,10 @@
 //! underrun, a device that stops calling back) that second does not come: the clock says so
 //! after a control period, so the loop can hold its goals and keep the servos' watchdog fed,
 //! and after [`STALL_FALLBACK`] it gives up on the sound and runs on the wall clock from there,
-//! so a dead device never freezes the head mid-motion. Ticks never come faster than twice the
-//! rate asked for, even when the sound's clock jumps ahead: the shaper's speed limits assume
-//! its steps are a period apart.
+//! so a dead device never freezes the head mid-motion. A stream still being synthesised is
+//! another matter: its sound waits for the text-to-speech, and so does the head, for as long.
+//! Ticks never come faster than twice the rate asked for, even when the sound's clock jumps
+//! ahead: the shaper's speed limits assume its steps are a period apart.
 
 use super::playback::{Due, Playback};
 use crate::bus::control::{Clock, sleep_until};
@@ -211,5 +212,27 @@ mod tests {
         // The awaited second was heard 100 ms ago (the stamps jumped forward).
         let step = r.next(Due::At(t0 - ms(100)), t0, t0 + ms(10), 1.0, PERIOD);
         assert_eq!(step, Step::Until(t0 + ms(5)));
+    }
+
+    #[test]
+    fn a_stream_being_synthesised_is_waited_for_however_long_it_takes() {
+        let t0 = Instant::now();
+        let mut r = Rule::new(t0);
+        let late = t0 + STALL_FALLBACK * 5;
+        assert_eq!(
+            r.next(Due::Awaited, late, late + ms(10), 1.0, PERIOD),
+            Step::Poll
+        );
+        assert_eq!(
+            r.next(Due::Awaited, late + ms(10), late + ms(10), 1.0, PERIOD),
+            Step::Hold(late + ms(10)),
+            "held a period at a time, never on the wall clock"
+        );
+        let heard = late + ms(20);
+        assert_eq!(
+            r.next(Due::At(heard), late + ms(15), late + ms(25), 1.0, PERIOD),
+            Step::Until(heard),
+            "and on the sound's clock again as soon as it plays"
+        );
     }
 }

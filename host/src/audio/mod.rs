@@ -6,9 +6,11 @@
 
 pub mod capture;
 pub mod clock;
+pub mod incoming;
 pub mod playback;
 mod resample;
 mod stamp;
+pub mod stream;
 mod wav;
 
 pub use resample::Resampler;

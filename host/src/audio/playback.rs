@@ -44,6 +44,9 @@ pub enum Due {
     NotStarted,
     /// The device has it and will play it then.
     At(Instant),
+    /// A stream has not delivered it yet (the speech is being synthesised): the sound pauses
+    /// for as long, and the head waits for it, however long that is.
+    Awaited,
     /// Not handed to the device yet: the next callback will say.
     NotHanded {
         /// When the sound handed over so far has all been heard.
@@ -70,10 +73,34 @@ pub struct Playback {
     history: Arc<History>,
     errors: Arc<AtomicU64>,
     finished: Arc<AtomicBool>,
+    /// Waiting for a stream: what the callback last saw, and how the pauses went.
+    starved: Arc<AtomicBool>,
+    pauses: Arc<Pauses>,
+    /// A stream's end, once its reader saw it (None for a clip).
+    input_ended: Option<Arc<AtomicBool>>,
     base: Instant,
     rate: u32,
     device: String,
-    frames: u64,
+    /// Frames of sound: a clip's length; a stream's once it has ended (u64::MAX before).
+    frames: Arc<AtomicU64>,
+}
+
+/// How often a stream made the sound wait, and for how long in all.
+#[derive(Debug, Default)]
+struct Pauses {
+    count: AtomicU64,
+    frames: AtomicU64,
+}
+
+/// The player's end of a stream ([`Playback::start_stream`]): push mono samples at `rate_hz`
+/// into `tx`, then set `ended`.
+pub struct Player {
+    /// Samples at the device's rate, in [-1, 1].
+    pub tx: rtrb::Producer<f32>,
+    /// The device's rate, Hz: the stream's own, or 16 kHz when the device does not take it.
+    pub rate_hz: u32,
+    /// Set once the stream has ended and everything is in `tx`.
+    pub ended: Arc<AtomicBool>,
 }
 
 impl std::fmt::Debug for Playback {
@@ -124,92 +151,70 @@ impl Playback {
     /// The clip's own rate is used when the device takes it (bit-exact for 16-bit input);
     /// otherwise it is resampled to 16 kHz.
     pub fn start(mono: &[f32], rate: u32, device: Option<&str>) -> Result<Self, PlaybackError> {
-        let dev = pick_device(device)?;
-        let name = device_name(&dev);
-        let err = |detail: String| PlaybackError::Device {
-            device: name.clone(),
-            detail,
-        };
-        let ranges: Vec<_> = dev
-            .supported_output_configs()
-            .map_err(|e| err(e.to_string()))?
-            .collect();
-        // 16-bit at the clip's rate first, then float; then 16 kHz.
-        let mut chosen = None;
-        'search: for want in [rate, super::MODEL_RATE_HZ] {
-            for format in [cpal::SampleFormat::I16, cpal::SampleFormat::F32] {
-                for r in &ranges {
-                    if r.sample_format() == format
-                        && r.min_sample_rate() <= want
-                        && want <= r.max_sample_rate()
-                    {
-                        chosen = Some((r.with_sample_rate(want), want));
-                        break 'search;
-                    }
-                }
-            }
-        }
-        let (supported, play_rate) = chosen
-            .ok_or_else(|| err(format!("takes neither {rate} Hz nor 16 kHz, as i16 or f32")))?;
-        let samples: Vec<f32> = if play_rate == rate {
+        let out = Output::open(rate, device, CALLBACK_MS)?;
+        let samples: Vec<f32> = if out.rate == rate {
             mono.to_vec()
         } else {
-            let mut r = Resampler::new(rate).map_err(|e| err(e.to_string()))?;
-            let mut out = Vec::new();
-            r.push(mono, &mut out).map_err(|e| err(e.to_string()))?;
-            r.finish(&mut out).map_err(|e| err(e.to_string()))?;
-            out
+            let err = |e: crate::audio::AudioError| out.error(e.to_string());
+            let mut r = Resampler::new(rate).map_err(err)?;
+            let mut v = Vec::new();
+            r.push(mono, &mut v).map_err(err)?;
+            r.finish(&mut v).map_err(err)?;
+            v
         };
-        let channels = usize::from(supported.channels());
-        let format = supported.sample_format();
-        let mut config = supported.config();
-        if let cpal::SupportedBufferSize::Range { min, max } = *supported.buffer_size() {
-            // Short callbacks: the device's stamps then say when each stretch is heard to
-            // within a callback, and a device that stops calling back is noticed as soon (an
-            // ALSA default can hand a third of a second per callback, all of it scheduled
-            // blind if the sound server freezes meanwhile).
-            let want = play_rate * CALLBACK_MS / 1000;
-            config.buffer_size = cpal::BufferSize::Fixed(want.clamp(min, max.max(min)));
-        }
         let frames = samples.len() as u64;
-        let links = Links {
-            channels,
-            rate_hz: play_rate,
-            stamp: Arc::new(Stamp::new()),
-            history: Arc::new(History::new()),
-            finished: Arc::new(AtomicBool::new(false)),
-            base: Instant::now(),
+        let pcm = match out.format {
+            cpal::SampleFormat::I16 => Pcms::I16(Pcm::Clip(
+                samples.iter().map(|s| i16::from_f32(*s)).collect(),
+            )),
+            _ => Pcms::F32(Pcm::Clip(samples.into())),
         };
-        let errors = Arc::new(AtomicU64::new(0));
-        let stream = match format {
-            cpal::SampleFormat::I16 => {
-                let pcm: Arc<[i16]> = samples
-                    .iter()
-                    .map(|s| (s * 32768.0).round().clamp(-32768.0, 32767.0) as i16)
-                    .collect();
-                output_stream(&dev, config, Feed::new(pcm, links.clone()), 0, &errors)
+        out.play(pcm, frames, None)
+    }
+
+    /// Starts playing a stream of sound at `rate` Hz as it arrives ([`Player`]): silence until
+    /// `hold_s` of it (and at least a callback's worth) has come, or all of it, and again
+    /// whenever it runs out before its end (the playback clock then stands still and the head
+    /// waits: nothing is skipped).
+    pub fn start_stream(
+        rate: u32,
+        device: Option<&str>,
+        hold_s: f64,
+    ) -> Result<(Self, Player), PlaybackError> {
+        let out = Output::open(rate, device, STREAM_CALLBACK_MS)?;
+        let (tx, rx) = rtrb::RingBuffer::new(STREAM_RING_S * out.rate as usize);
+        let ended = Arc::new(AtomicBool::new(false));
+        let ring = || Ring {
+            rx,
+            // At least a callback's worth: less, and the first callbacks after each wait
+            // would each run short and wait again (a stutter at every start).
+            hold: ((hold_s.max(0.0) * f64::from(out.rate)).round() as usize)
+                .max((out.rate * STREAM_CALLBACK_MS / 1000) as usize),
+            playing: false,
+            started: false,
+            waiting: false,
+            ended: Arc::clone(&ended),
+        };
+        let pcm = match out.format {
+            cpal::SampleFormat::I16 => Pcms::I16(Pcm::Ring(ring())),
+            _ => Pcms::F32(Pcm::Ring(ring())),
+        };
+        let rate_hz = out.rate;
+        let p = out.play(pcm, u64::MAX, Some(Arc::clone(&ended)))?;
+        Ok((p, Player { tx, rate_hz, ended }))
+    }
+
+    /// Waits up to `limit` for the device's first callback; whether it came (a stream's
+    /// first sound then plays within a callback of arriving, not after the device's start-up).
+    pub fn wait_running(&self, limit: Duration) -> bool {
+        let until = Instant::now() + limit;
+        while self.stamp.read().is_none() {
+            if Instant::now() > until {
+                return false;
             }
-            _ => output_stream(
-                &dev,
-                config,
-                Feed::new(samples.into(), links.clone()),
-                0.0,
-                &errors,
-            ),
+            std::thread::sleep(Duration::from_millis(1));
         }
-        .map_err(|e| err(e.to_string()))?;
-        stream.play().map_err(|e| err(e.to_string()))?;
-        Ok(Self {
-            _stream: stream,
-            stamp: links.stamp,
-            history: links.history,
-            errors,
-            finished: links.finished,
-            base: links.base,
-            rate: play_rate,
-            device: name,
-            frames,
-        })
+        true
     }
 
     /// The device's name.
@@ -250,6 +255,13 @@ impl Playback {
         };
         let rate = f64::from(self.rate);
         let now_ns = now.saturating_duration_since(self.base).as_nanos() as u64;
+        let input_open = self
+            .input_ended
+            .as_ref()
+            .is_some_and(|e| !e.load(Ordering::Acquire));
+        if input_open && self.starved.load(Ordering::Acquire) && t_s * rate > h.end as f64 {
+            return Due::Awaited;
+        }
         if stalled(&h, now_ns, self.rate) && t_s * rate > h.frame as f64 {
             return Due::NotHanded {
                 runs_out: self.base + Duration::from_nanos(h.at_ns),
@@ -293,14 +305,201 @@ impl Playback {
         self.finished.load(Ordering::Acquire)
     }
 
-    /// The clip's length, seconds.
+    /// The clip's length, seconds (a stream's once it has ended; infinite before).
     pub fn duration_s(&self) -> f64 {
-        self.frames as f64 / f64::from(self.rate)
+        match self.frames.load(Ordering::Acquire) {
+            u64::MAX => f64::INFINITY,
+            n => n as f64 / f64::from(self.rate),
+        }
+    }
+
+    /// How often a stream ran out mid-speech and the sound waited for it, and how long it
+    /// waited in all, seconds (the wait for its first sound not counted).
+    pub fn pauses(&self) -> (u64, f64) {
+        (
+            self.pauses.count.load(Ordering::Relaxed),
+            self.pauses.frames.load(Ordering::Relaxed) as f64 / f64::from(self.rate),
+        )
     }
 }
 
-/// The audio handed to the device per callback, when it lets nod choose, milliseconds.
+/// Seconds of a stream the player's ring holds: a TTS faster than real time is held back by
+/// it (a reader waits while it is full), so memory stays bounded however long the speech.
+const STREAM_RING_S: usize = 20;
+
+/// An output device opened for a rate: the configuration chosen, not yet playing.
+struct Output {
+    dev: cpal::Device,
+    name: String,
+    config: cpal::StreamConfig,
+    format: cpal::SampleFormat,
+    channels: usize,
+    rate: u32,
+}
+
+impl Output {
+    /// The device for sound at `rate`: 16-bit at that rate first, then float; then 16 kHz.
+    fn open(rate: u32, device: Option<&str>, callback_ms: u32) -> Result<Self, PlaybackError> {
+        let dev = pick_device(device)?;
+        let name = device_name(&dev);
+        let err = |detail: String| PlaybackError::Device {
+            device: name.clone(),
+            detail,
+        };
+        let ranges: Vec<_> = dev
+            .supported_output_configs()
+            .map_err(|e| err(e.to_string()))?
+            .collect();
+        let mut chosen = None;
+        'search: for want in [rate, super::MODEL_RATE_HZ] {
+            for format in [cpal::SampleFormat::I16, cpal::SampleFormat::F32] {
+                for r in &ranges {
+                    if r.sample_format() == format
+                        && r.min_sample_rate() <= want
+                        && want <= r.max_sample_rate()
+                    {
+                        chosen = Some((r.with_sample_rate(want), want));
+                        break 'search;
+                    }
+                }
+            }
+        }
+        let (supported, play_rate) = chosen
+            .ok_or_else(|| err(format!("takes neither {rate} Hz nor 16 kHz, as i16 or f32")))?;
+        let mut config = supported.config();
+        if let cpal::SupportedBufferSize::Range { min, max } = *supported.buffer_size() {
+            // Short callbacks: the device's stamps then say when each stretch is heard to
+            // within a callback, and a device that stops calling back is noticed as soon (an
+            // ALSA default can hand a third of a second per callback, all of it scheduled
+            // blind if the sound server freezes meanwhile).
+            let want = play_rate * callback_ms / 1000;
+            config.buffer_size = cpal::BufferSize::Fixed(want.clamp(min, max.max(min)));
+            // A device may list a period it then refuses: ALSA's plug over JACK at 22.05 kHz
+            // refused 705 frames, having listed it. Tried first; refused, the device chooses.
+            let builds = match supported.sample_format() {
+                cpal::SampleFormat::I16 => builds::<i16>(&dev, config),
+                _ => builds::<f32>(&dev, config),
+            };
+            if !builds {
+                config.buffer_size = cpal::BufferSize::Default;
+            }
+        }
+        Ok(Self {
+            dev,
+            name,
+            channels: usize::from(supported.channels()),
+            format: supported.sample_format(),
+            config,
+            rate: play_rate,
+        })
+    }
+
+    fn error(&self, detail: String) -> PlaybackError {
+        PlaybackError::Device {
+            device: self.name.clone(),
+            detail,
+        }
+    }
+
+    /// Starts the stream on `pcm` (`frames` long, u64::MAX for a stream until it ends).
+    fn play(
+        self,
+        pcm: Pcms,
+        frames: u64,
+        input_ended: Option<Arc<AtomicBool>>,
+    ) -> Result<Playback, PlaybackError> {
+        let links = Links {
+            channels: self.channels,
+            rate_hz: self.rate,
+            stamp: Arc::new(Stamp::new()),
+            history: Arc::new(History::new()),
+            finished: Arc::new(AtomicBool::new(false)),
+            starved: Arc::new(AtomicBool::new(false)),
+            pauses: Arc::new(Pauses::default()),
+            frames: Arc::new(AtomicU64::new(frames)),
+            base: Instant::now(),
+        };
+        let errors = Arc::new(AtomicU64::new(0));
+        let stream = match pcm {
+            Pcms::I16(pcm) => output_stream(
+                &self.dev,
+                self.config,
+                Feed::new(pcm, links.clone()),
+                0,
+                &errors,
+            ),
+            Pcms::F32(pcm) => output_stream(
+                &self.dev,
+                self.config,
+                Feed::new(pcm, links.clone()),
+                0.0,
+                &errors,
+            ),
+        }
+        .map_err(|e| self.error(e.to_string()))?;
+        stream.play().map_err(|e| self.error(e.to_string()))?;
+        Ok(Playback {
+            _stream: stream,
+            stamp: links.stamp,
+            history: links.history,
+            errors,
+            finished: links.finished,
+            starved: links.starved,
+            pauses: links.pauses,
+            input_ended,
+            base: links.base,
+            rate: self.rate,
+            device: self.name,
+            frames: links.frames,
+        })
+    }
+}
+
+/// Whether `dev` builds an output stream of `T` samples on `config` (not started).
+fn builds<T: cpal::SizedSample + Send + 'static>(
+    dev: &cpal::Device,
+    config: cpal::StreamConfig,
+) -> bool {
+    dev.build_output_stream::<T, _, _>(
+        config,
+        |out: &mut [T], _| out.fill(T::EQUILIBRIUM),
+        |_| {},
+        None,
+    )
+    .is_ok()
+}
+
+/// The sound in the device's sample format.
+enum Pcms {
+    I16(Pcm<i16>),
+    F32(Pcm<f32>),
+}
+
+/// A sample the device takes, from nod's float samples.
+trait FromF32: Copy {
+    fn from_f32(v: f32) -> Self;
+}
+
+impl FromF32 for i16 {
+    /// Bit-exact for samples that came from 16-bit integers.
+    fn from_f32(v: f32) -> Self {
+        (v * 32768.0).round().clamp(-32768.0, 32767.0) as i16
+    }
+}
+
+impl FromF32 for f32 {
+    fn from_f32(v: f32) -> Self {
+        v
+    }
+}
+
+/// The audio handed to the device per callback, when it lets nod choose, milliseconds: a
+/// file's. The device queues two callbacks' worth, which is latency only a stream feels.
 const CALLBACK_MS: u32 = 32;
+
+/// A stream's callbacks, milliseconds: its first word is heard up to two of them after it
+/// arrives (measured from outside with 32 ms: 56–71 ms of overhead; the goal is 40).
+const STREAM_CALLBACK_MS: u32 = 16;
 
 /// Whether the device has missed its callbacks: none for three times the length of sound the
 /// last one handed over, plus 10 ms of scheduling slack (a healthy device calls back about
@@ -311,7 +510,7 @@ fn stalled(h: &Heard, now_ns: u64, rate: u32) -> bool {
 }
 
 /// Builds the output stream whose callback is `feed`'s.
-fn output_stream<T: cpal::SizedSample + Copy + Send + Sync + 'static>(
+fn output_stream<T: cpal::SizedSample + FromF32 + Send + Sync + 'static>(
     dev: &cpal::Device,
     config: cpal::StreamConfig,
     mut feed: Feed<T>,
@@ -338,19 +537,68 @@ struct Links {
     stamp: Arc<Stamp>,
     history: Arc<History>,
     finished: Arc<AtomicBool>,
+    starved: Arc<AtomicBool>,
+    pauses: Arc<Pauses>,
+    frames: Arc<AtomicU64>,
     base: Instant,
 }
 
-/// The callback's state: the clip, where it is, and the published stamps.
+/// What the callback plays from.
+enum Pcm<T> {
+    /// A whole clip, converted before the stream started.
+    Clip(Arc<[T]>),
+    /// A stream, as it arrives.
+    Ring(Ring),
+}
+
+/// A stream's ring, and whether the sound is playing from it or waiting for it to fill.
+struct Ring {
+    rx: rtrb::Consumer<f32>,
+    /// Frames to gather before playing, and again after running out.
+    hold: usize,
+    playing: bool,
+    /// Whether any of it has played yet (the wait for the first sound is not a pause).
+    started: bool,
+    /// Whether the last callback ran short of it.
+    waiting: bool,
+    ended: Arc<AtomicBool>,
+}
+
+impl Ring {
+    /// How many of `want` frames to play now; `None` once the stream has ended (the callback
+    /// plays what is left, then silence that counts as frames, as a clip's after its end: the
+    /// clock runs on rather than jumping by the rest of the callback).
+    fn take(&mut self, want: usize) -> Option<usize> {
+        // `ended` first: the reader sets it after its last push, so all of it is then here.
+        if self.ended.load(Ordering::Acquire) {
+            return None;
+        }
+        let there = self.rx.slots();
+        if !self.playing && there >= self.hold {
+            self.playing = true;
+        }
+        if !self.playing {
+            return Some(0);
+        }
+        let n = there.min(want);
+        if n < want {
+            // Ran out mid-speech: gather the hold again rather than stutter.
+            self.playing = false;
+        }
+        Some(n)
+    }
+}
+
+/// The callback's state: the sound, where it is, and the published stamps.
 struct Feed<T> {
-    pcm: Arc<[T]>,
-    next: usize,
+    pcm: Pcm<T>,
+    next: u64,
     links: Links,
     jumps: JumpDetector,
 }
 
-impl<T: Copy> Feed<T> {
-    fn new(pcm: Arc<[T]>, links: Links) -> Self {
+impl<T: FromF32> Feed<T> {
+    fn new(pcm: Pcm<T>, links: Links) -> Self {
         Self {
             pcm,
             next: 0,
@@ -361,32 +609,83 @@ impl<T: Copy> Feed<T> {
 
     /// The audio callback: copy, publish the stamps; nothing else (real-time path).
     fn fill(&mut self, out: &mut [T], info: &cpal::OutputCallbackInfo, silence: T) {
+        let channels = self.links.channels.max(1);
+        let want = out.len() / channels;
+        // Frames of the sound handed to the device now (silence past its end counts: the
+        // clock runs on after the last word as it did during it).
+        let handed = match &mut self.pcm {
+            Pcm::Clip(_) => want,
+            Pcm::Ring(r) => r.take(want).unwrap_or(want),
+        };
+        self.stamp(info, handed);
+        let mut frames = out.chunks_mut(channels);
+        match &mut self.pcm {
+            Pcm::Clip(pcm) => {
+                for (i, f) in frames.by_ref().enumerate() {
+                    f.fill(pcm.get(self.next as usize + i).copied().unwrap_or(silence));
+                }
+                if self.next + want as u64 >= pcm.len() as u64 {
+                    self.links.finished.store(true, Ordering::Release);
+                }
+            }
+            Pcm::Ring(r) => {
+                let ended = r.ended.load(Ordering::Acquire);
+                let from_ring = handed.min(r.rx.slots());
+                if let Ok(chunk) = r.rx.read_chunk(from_ring) {
+                    // The chunk first: zip asks its left side first, and a frame taken
+                    // from the output for a sample that is not there would go unfilled.
+                    for (v, f) in chunk.into_iter().zip(frames.by_ref()) {
+                        f.fill(T::from_f32(v));
+                    }
+                }
+                let waiting = handed < want && !ended;
+                r.started |= from_ring > 0;
+                if waiting && r.started {
+                    let p = &self.links.pauses;
+                    if !r.waiting {
+                        p.count.fetch_add(1, Ordering::Relaxed);
+                    }
+                    p.frames
+                        .fetch_add((want - handed) as u64, Ordering::Relaxed);
+                }
+                r.waiting = waiting;
+                self.links.starved.store(waiting, Ordering::Release);
+                if ended && r.rx.is_empty() && !self.links.finished.load(Ordering::Relaxed) {
+                    let end = self.next + from_ring as u64;
+                    self.links.frames.store(end, Ordering::Release);
+                    self.links.finished.store(true, Ordering::Release);
+                }
+            }
+        }
+        for f in frames {
+            f.fill(silence);
+        }
+        self.next += handed as u64;
+    }
+
+    /// Publishes which frames this callback hands over and when the first is heard.
+    fn stamp(&mut self, info: &cpal::OutputCallbackInfo, handed: usize) {
         let l = &self.links;
         let ts = info.timestamp();
         let delay = ts.playback.saturating_duration_since(ts.callback);
         let now = Instant::now().duration_since(l.base);
         let (now_ns, heard_ns) = (now.as_nanos() as u64, (now + delay).as_nanos() as u64);
-        let frame = self.next as u64;
-        let end = frame + (out.len() / l.channels.max(1)) as u64;
+        let frame = self.next;
         l.stamp.publish(Heard {
             frame,
-            end,
+            end: frame + handed as u64,
             heard_ns,
             at_ns: now_ns,
         });
-        let at = Callback {
-            frame,
-            heard_ns,
-            now_ns,
-        };
-        self.jumps.note(&l.history, at, l.rate_hz);
-        for samples in out.chunks_mut(l.channels.max(1)) {
-            let v = self.pcm.get(self.next).copied().unwrap_or(silence);
-            samples.fill(v);
-            self.next += 1;
-        }
-        if self.next >= self.pcm.len() {
-            l.finished.store(true, Ordering::Release);
+        // A callback that hands nothing (a stream being waited for) starts no stretch: the
+        // next one that plays does, as a jump.
+        if handed > 0 {
+            let at = Callback {
+                frame,
+                heard_ns,
+                now_ns,
+            };
+            self.jumps.note(&l.history, at, l.rate_hz);
         }
     }
 }
@@ -426,6 +725,9 @@ mod tests {
             stamp: Arc::new(Stamp::new()),
             history: Arc::new(History::new()),
             finished: Arc::new(AtomicBool::new(false)),
+            starved: Arc::new(AtomicBool::new(false)),
+            pauses: Arc::new(Pauses::default()),
+            frames: Arc::new(AtomicU64::new(1000)),
             base: Instant::now(),
         };
         let (stamp, finished, history) = (
@@ -433,7 +735,7 @@ mod tests {
             Arc::clone(&links.finished),
             Arc::clone(&links.history),
         );
-        let mut feed = Feed::new(pcm, links);
+        let mut feed = Feed::new(Pcm::Clip(pcm), links);
         let at = cpal::StreamInstant::from_nanos(1_000_000);
         let later = cpal::StreamInstant::from_nanos(21_000_000);
         let info = cpal::OutputCallbackInfo::new(cpal::OutputStreamTimestamp {
@@ -467,5 +769,105 @@ mod tests {
         }
         assert!(finished.load(Ordering::Acquire));
         assert!(out[250..].iter().all(|s| *s == 0), "silence after the clip");
+    }
+
+    /// Links for a feed under test, mono at 16 kHz.
+    fn test_links() -> Links {
+        Links {
+            channels: 1,
+            rate_hz: 16_000,
+            stamp: Arc::new(Stamp::new()),
+            history: Arc::new(History::new()),
+            finished: Arc::new(AtomicBool::new(false)),
+            starved: Arc::new(AtomicBool::new(false)),
+            pauses: Arc::new(Pauses::default()),
+            frames: Arc::new(AtomicU64::new(u64::MAX)),
+            base: Instant::now(),
+        }
+    }
+
+    #[test]
+    fn a_stream_plays_once_its_hold_has_come_and_waits_when_it_runs_short() {
+        let (mut tx, rx) = rtrb::RingBuffer::new(1000);
+        let ended = Arc::new(AtomicBool::new(false));
+        let links = test_links();
+        let (stamp, starved, pauses, frames, finished) = (
+            Arc::clone(&links.stamp),
+            Arc::clone(&links.starved),
+            Arc::clone(&links.pauses),
+            Arc::clone(&links.frames),
+            Arc::clone(&links.finished),
+        );
+        let ring = Ring {
+            rx,
+            hold: 150,
+            playing: false,
+            started: false,
+            waiting: false,
+            ended: Arc::clone(&ended),
+        };
+        let mut feed = Feed::new(Pcm::Ring(ring), links);
+        let at = cpal::StreamInstant::from_nanos(1_000_000);
+        let info = cpal::OutputCallbackInfo::new(cpal::OutputStreamTimestamp {
+            callback: at,
+            playback: at,
+        });
+        let mut out = [1i16; 100];
+        let mut push = |n: usize, from: usize| {
+            for i in from..from + n {
+                tx.push(i as f32 / 32768.0).expect("room");
+            }
+        };
+        push(100, 0);
+        let mut fill = |out: &mut [i16]| {
+            assert_no_alloc::assert_no_alloc(|| feed.fill(out, &info, 0));
+        };
+        fill(&mut out);
+        assert!(
+            out.iter().all(|s| *s == 0),
+            "held back: 100 of 150 frames came"
+        );
+        assert_eq!(stamp.read().map(|h| (h.frame, h.end)), Some((0, 0)));
+        assert!(
+            starved.load(Ordering::Acquire),
+            "the clock waits for the stream"
+        );
+        push(100, 100);
+        fill(&mut out);
+        assert_eq!(out[0], 0);
+        assert_eq!(out[99], 99);
+        assert!(!starved.load(Ordering::Acquire));
+        // 100 left, then 50 more: the next callback plays them all; then it runs short.
+        fill(&mut out);
+        assert_eq!((out[0], out[99]), (100, 199));
+        push(50, 200);
+        fill(&mut out);
+        assert_eq!(
+            (out[0], out[49], out[50]),
+            (200, 249, 0),
+            "what came, then silence"
+        );
+        assert_eq!(stamp.read().map(|h| (h.frame, h.end)), Some((200, 250)));
+        assert!(starved.load(Ordering::Acquire));
+        assert_eq!(pauses.count.load(Ordering::Relaxed), 1);
+        // Short of the hold again: still waiting, the same pause.
+        push(100, 250);
+        fill(&mut out);
+        assert!(out.iter().all(|s| *s == 0), "gathering the hold again");
+        assert_eq!(pauses.count.load(Ordering::Relaxed), 1);
+        assert_eq!(pauses.frames.load(Ordering::Relaxed), 150);
+        // The stream ends: what is there plays, then silence as after a clip.
+        ended.store(true, Ordering::Release);
+        fill(&mut out);
+        assert_eq!((out[0], out[99]), (250, 349));
+        assert_eq!(frames.load(Ordering::Acquire), 350, "its length, now known");
+        assert!(finished.load(Ordering::Acquire));
+        assert!(
+            !starved.load(Ordering::Acquire),
+            "an ended stream is not waited for"
+        );
+        fill(&mut out);
+        assert_eq!(stamp.read().map(|h| (h.frame, h.end)), Some((350, 450)));
+        assert!(out.iter().all(|s| *s == 0));
     }
 }

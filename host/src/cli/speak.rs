@@ -1,20 +1,24 @@
-//! `nod speak [IN.wav] [--robot robot.toml] [--sim] [--render OUT.mp4]`: speech in, a moving
-//! head out. Features → network → shaper → bus, on the simulated head when no robot is
-//! configured (or with `--sim`), on the robot's servos otherwise.
+//! `nod speak [IN.wav | - | --input PIPE] [--robot robot.toml] [--sim] [--render OUT.mp4]`:
+//! speech in, a moving head out. Features → network → shaper → bus, on the simulated head when
+//! no robot is configured (or with `--sim`), on the robot's servos otherwise. A file is spoken
+//! with its whole trajectory; a stream (a TTS writing to a pipe) is played as it arrives and
+//! the live pipeline moves the head on the same playback clock ([`voice`]).
 
 use super::connect::{Destination, Target, open_head};
 use anyhow::{Context, Result, bail};
-use nod::audio::WavReader;
 use nod::audio::clock::PlaybackClock;
 use nod::audio::playback::Playback;
 use nod::bus::control::{Clock, Plan, RunError, StepClock, Summary, WallClock};
 use nod_core::Axis;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 #[cfg(feature = "sim")]
 mod simulated;
+mod voice;
+
+use voice::{StreamFormat, Voice};
 
 /// The simulated head's half of `nod speak`.
 #[cfg(feature = "sim")]
@@ -22,11 +26,11 @@ use simulated::run_sim as run_simulated;
 
 /// Without the `sim` feature there is no simulated head to speak on.
 #[cfg(not(feature = "sim"))]
-fn run_simulated(
+fn run_simulated<'a>(
     _: &Args,
     _: &nod::robot::Robot,
-    _: &Path,
-    _: &mut Plan<'_>,
+    _: Voice<'a>,
+    _: &mut Plan<'a>,
     _: &AtomicBool,
     _: f64,
 ) -> Result<()> {
@@ -36,8 +40,26 @@ fn run_simulated(
 /// Arguments of `nod speak`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Speech (WAV). Default: the bundled sample.
+    /// Speech (WAV), or `-`: a stream on standard input, played as it arrives (`tts … | nod
+    /// speak -`). Default: the bundled sample.
     input: Option<PathBuf>,
+    /// Speech as a stream from this file or named pipe (played as it arrives, like `-`).
+    #[arg(long = "input", value_name = "PATH", conflicts_with = "input")]
+    stream_input: Option<PathBuf>,
+    /// A stream's layout: a WAV stream (its length may be unknown) or raw mono PCM.
+    #[arg(long, value_enum, default_value_t = StreamFormat::Wav)]
+    format: StreamFormat,
+    /// Raw PCM's sample rate, Hz (a WAV stream's header says its own).
+    #[arg(long, value_name = "HZ")]
+    rate: Option<u32>,
+    /// Hold a stream's sound back this long before it plays (and after it runs short), ms.
+    /// Default and least: what the model reads ahead of each frame (its features' lookahead).
+    #[arg(long, value_name = "MS")]
+    lookahead_ms: Option<f64>,
+    /// How long to wait for a stream's first sound, and how long it may then send nothing
+    /// before nod gives up on it and eases the head to neutral, seconds [default: 30].
+    #[arg(long, value_name = "S")]
+    wait_s: Option<f64>,
     #[command(flatten)]
     target: Target,
     /// Model file (default: the bundled model).
@@ -211,15 +233,28 @@ pub fn run_cmd(args: &Args) -> Result<()> {
              robot's bridge is robot.toml's bus.link = \"bridge\")"
         );
     }
-    let input = match &args.input {
-        Some(p) => p.clone(),
-        None => bundled_speech()?,
-    };
-    let trajectory = nod::pipeline::trajectory(&input, args.model.as_deref())?;
     if !(-1000.0..=1000.0).contains(&args.lead_ms) {
         bail!("--lead-ms must be within ±1000 ms, not {}", args.lead_ms);
     }
-    let mut plan = Plan::for_robot(&robot, &trajectory);
+    // The stream's model, and its wait for the first sound, come before the head moves.
+    let (stream_model, file_trajectory, empty);
+    let (voice, trajectory) = match voice::stream_source(args) {
+        Some(source) => {
+            stream_model = voice::stream_model(args)?;
+            empty = nod::motion::Trajectory::default();
+            (voice::open_stream(args, source, &stream_model)?, &empty)
+        }
+        None => {
+            voice::refuse_stream_flags(args)?;
+            let input = match &args.input {
+                Some(p) => p.clone(),
+                None => bundled_speech()?,
+            };
+            file_trajectory = nod::pipeline::trajectory(&input, args.model.as_deref())?;
+            (Voice::File(input), &file_trajectory)
+        }
+    };
+    let mut plan = Plan::for_robot(&robot, trajectory);
     let period_s = 1.0 / f64::from(robot.shaper.control_rate_hz);
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
@@ -228,20 +263,23 @@ pub fn run_cmd(args: &Args) -> Result<()> {
 
     if !use_sim {
         let mut head = open_head(&robot, &dest, false)?;
-        let audio = start_audio(args, &input, &mut plan)?;
-        let mut targets = plan.trajectory;
-        let result = head.run_with(&plan, &mut targets, &mut clock(args, audio.as_ref()), &stop);
-        report_audio(audio.as_ref());
-        return finish(result, Some(period_s), head.path());
+        let mut started = voice::start(args, voice, &mut plan)?;
+        let (targets, playback) = started.parts();
+        let result = head.run_with(&plan, targets, &mut clock(args, playback), &stop);
+        report_audio(playback);
+        let shown = finish(result, Some(period_s), head.path());
+        return shown.and(started.report());
     }
 
-    run_simulated(args, &robot, &input, &mut plan, &stop, period_s)
+    run_simulated(args, &robot, voice, &mut plan, &stop, period_s)
 }
 
 /// Says when the sound did not play smoothly: the head followed it, but the listener heard a gap.
 fn report_audio(playback: Option<&Playback>) {
     let Some(p) = playback else { return };
     let (jumps, largest_ms) = p.clock_jumps();
+    // A stream's pauses move the clock too; they are reported as pauses.
+    let jumps = jumps.saturating_sub(p.pauses().0);
     let errors = p.stream_errors();
     if jumps > 0 || errors > 0 {
         eprintln!(
@@ -249,27 +287,6 @@ fn report_audio(playback: Option<&Playback>) {
              underruns or a stalled device; the head followed the sound), {errors} device errors"
         );
     }
-}
-
-/// Starts playing the speech unless told not to; sets the plan's lead when it plays.
-fn start_audio(args: &Args, input: &Path, plan: &mut Plan<'_>) -> Result<Option<Playback>> {
-    if args.no_audio {
-        return Ok(None);
-    }
-    if args.lockstep {
-        eprintln!("nod speak: --lockstep runs faster than real time: the sound is not played");
-        return Ok(None);
-    }
-    let mut reader = WavReader::open(input)?;
-    let rate = reader.info().sample_rate_hz;
-    let mut mono = Vec::new();
-    while reader.read_mono(1 << 16, &mut mono)? > 0 {}
-    let p = Playback::start(&mono, rate, args.audio_device.as_deref())?;
-    eprintln!("nod speak: playing {} on `{}`", input.display(), p.device());
-    // Sound heard later than the device says: moving the same lead ahead of it means
-    // sampling the trajectory that much less far ahead of the device's clock.
-    plan.lead_s = (args.lead_ms - args.output_latency_ms) / 1000.0;
-    Ok(Some(p))
 }
 
 /// The loop's clock: the playback clock with audio, else lockstep or the wall clock.

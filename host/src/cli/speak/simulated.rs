@@ -1,14 +1,15 @@
 //! `nod speak` on the simulated head: faults, telemetry, the video, and how the goals lined up
 //! with the sound as the simulator saw them arrive.
 
-use super::{Args, clock, finish, report_audio, start_audio};
+use super::voice::{self, Voice};
+use super::{Args, clock, finish, report_audio};
 use crate::cli::render::render;
 use crate::cli::sim::{Sink, world_for};
 use anyhow::Result;
 use nod::audio::playback::{Playback, WhenHeard};
 use nod::bus::bridge::Bridge;
 use nod::bus::bridged;
-use nod::bus::control::{Plan, Summary, run};
+use nod::bus::control::{Plan, Summary, run_with};
 use nod::bus::servos::Servos;
 use nod::robot::Robot;
 use nod_sim::faults::Faults;
@@ -18,11 +19,11 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 /// Speaks `input` on an in-process simulated head, directly or through the bridge firmware.
-pub(super) fn run_sim(
+pub(super) fn run_sim<'a>(
     args: &Args,
     robot: &Robot,
-    input: &Path,
-    plan: &mut Plan<'_>,
+    voice: Voice<'a>,
+    plan: &mut Plan<'a>,
     stop: &AtomicBool,
     period_s: f64,
 ) -> Result<()> {
@@ -45,10 +46,11 @@ pub(super) fn run_sim(
         goal_log: None,
     };
     let sim = Server::start(world_for(robot)?, options)?;
+    let file = voice.file().map(Path::to_path_buf);
     let run = if args.bridge {
-        through_bridge(args, robot, input, plan, stop, period_s, &sim)
+        through_bridge(args, robot, voice, plan, stop, period_s, &sim)
     } else {
-        direct(args, robot, input, plan, stop, period_s, &sim)
+        direct(args, robot, voice, plan, stop, period_s, &sim)
     };
     // A set-up error (servos not ready, no firmware, no audio device) ends here; a run's own
     // outcome comes after its telemetry and video are written.
@@ -59,15 +61,15 @@ pub(super) fn run_sim(
             return Err(e);
         }
     };
-    outputs(args, input, sim, &sink, outcome)
+    outputs(args, file.as_deref(), sim, &sink, outcome)
 }
 
 /// nod is the simulated bus's master. Also says how the goals lined up with the sound.
-fn direct(
+fn direct<'a>(
     args: &Args,
     robot: &Robot,
-    input: &Path,
-    plan: &mut Plan<'_>,
+    voice: Voice<'a>,
+    plan: &mut Plan<'a>,
     stop: &AtomicBool,
     period_s: f64,
     sim: &Server,
@@ -75,26 +77,28 @@ fn direct(
     let path = sim.path().display().to_string();
     let mut servos = Servos::for_robot(&path, robot)?;
     servos.check_ready()?;
-    let audio = start_audio(args, input, plan)?;
-    let r = run(&mut servos, plan, &mut clock(args, audio.as_ref()), stop);
-    report_audio(audio.as_ref());
+    let mut started = voice::start(args, voice, plan)?;
+    let (targets, audio) = started.parts();
+    let r = run_with(&mut servos, plan, targets, &mut clock(args, audio), stop);
+    report_audio(audio);
     drop(servos);
-    if let (Some(p), Ok(s)) = (&audio, &r) {
+    if let (Some(p), Ok(s)) = (audio, &r) {
         let sync = sync_offsets(p, s, &sim.goal_arrivals(), period_s, plan.lead_s);
         report_sync(&sync, args.sync_log.as_deref())?;
     }
     let shown = (!args.lockstep).then_some(period_s);
-    Ok(finish(r, shown, "simulated head"))
+    let outcome = finish(r, shown, "simulated head");
+    Ok(outcome.and(started.report()))
 }
 
 /// `nod speak --sim --bridge`: the firmware in QEMU masters the simulated bus, nod drives it
 /// through the link. (No sync report: that pairs nod's own goal packets with its setpoints,
 /// and the bridge sends its own; scripts/bench_bridge measures the bridge's latency.)
-fn through_bridge(
+fn through_bridge<'a>(
     args: &Args,
     robot: &Robot,
-    input: &Path,
-    plan: &mut Plan<'_>,
+    voice: Voice<'a>,
+    plan: &mut Plan<'a>,
     stop: &AtomicBool,
     period_s: f64,
     sim: &Server,
@@ -111,21 +115,23 @@ fn through_bridge(
         .unwrap_or_else(crate::cli::qemu::default_firmware);
     let firmware = crate::cli::qemu::Firmware::start(&elf, sim.path())?;
     let mut link = Bridge::open(firmware.link(), robot.bus.baud_rate)?;
-    let audio = start_audio(args, input, plan)?;
-    let mut targets = plan.trajectory;
-    let mut clock = clock(args, audio.as_ref());
-    let r = bridged::run_with(&mut link, plan, &mut targets, &mut clock, stop);
-    report_audio(audio.as_ref());
-    Ok(finish(
-        r,
-        Some(period_s),
-        "simulated head through the bridge",
-    ))
+    let mut started = voice::start(args, voice, plan)?;
+    let (targets, audio) = started.parts();
+    let r = bridged::run_with(&mut link, plan, targets, &mut clock(args, audio), stop);
+    report_audio(audio);
+    let outcome = finish(r, Some(period_s), "simulated head through the bridge");
+    Ok(outcome.and(started.report()))
 }
 
 /// After the run: the simulator stopped, its telemetry written and the video rendered as
 /// asked; then the run's outcome.
-fn outputs(args: &Args, input: &Path, sim: Server, sink: &Sink, outcome: Result<()>) -> Result<()> {
+fn outputs(
+    args: &Args,
+    input: Option<&Path>,
+    sim: Server,
+    sink: &Sink,
+    outcome: Result<()>,
+) -> Result<()> {
     sim.stop()?;
     let telemetry = sink.take();
     if let Some(p) = &args.telemetry {
@@ -139,7 +145,7 @@ fn outputs(args: &Args, input: &Path, sim: Server, sink: &Sink, outcome: Result<
             height: 480,
             fast: false,
         };
-        let n = render(&rows, out, Some(input), None, 30, look)?;
+        let n = render(&rows, out, input, None, 30, look)?;
         eprintln!(
             "nod speak: wrote {} ({n} frames at 30 fps, with the speech)",
             out.display()
