@@ -5,6 +5,7 @@ the simulated servos (`nod sim --goal-log`), both on the system's monotonic cloc
 comes from nod's own timestamps.
 
     sync_external.py record OUT.npz            # until SIGINT/SIGTERM; JACK_DEFAULT_SERVER names the server
+    sync_external.py sound-end --recording REC.npz --after STOPPED_AT    # a stop's latency
     sync_external.py offsets --wav SPEECH.wav --recording REC.npz --goals RUN.csv \
         --reference REF.csv [--period-ms 10] [--settle-s 2] [--csv OUT.csv] [--first-byte F]
 
@@ -226,8 +227,12 @@ def offsets(a):
     chunk_t = np.array([c[0] for c in located])
     chunk_heard = np.array([c[1] for c in located])
     # A stretch heard sooner after the one before than the file has between them: sound
-    # skipped (dropped). Pauses only make the gap longer.
-    skips = int(np.sum(np.diff(chunk_heard) - np.diff(chunk_t) < -0.005))
+    # skipped (dropped). Pauses only make the gap longer. Beside stress-ng the located times
+    # jitter by more than 5 ms (a wall-clock run, which drops nothing, showed one "skip" at
+    # 5 ms): 15 ms is less than the smallest drop a player can make (a 16 ms callback).
+    gaps = np.diff(chunk_heard) - np.diff(chunk_t)
+    skips = int(np.sum(gaps < -0.015))
+    soonest_ms = float(1e3 * gaps.min()) if len(gaps) else 0.0
     rows = []
     # Row 0 is the start (goals := present); setpoint k (row k) carries the motion the
     # reference has for file time k × period + shift.
@@ -256,6 +261,7 @@ def offsets(a):
         "first_sound_ms": (1e3 * (chunk_heard[0] - chunk_t[0] - float(open(a.first_byte).read()))
                            if a.first_byte else None),
         "skips": skips,
+        "soonest_ms": soonest_ms,
         "clock_drift_ms": 1e3 * (float(rec["offset_after_s"]) - float(rec["offset_before_s"])),
         "latency_frames": int(rec["latency_frames"]),
     }
@@ -263,6 +269,24 @@ def offsets(a):
         result.update(mean_ms=float(v.mean()), median_ms=float(np.median(v)),
                       abs_p95_ms=float(np.percentile(np.abs(v), 95)))
     print(json.dumps(result))
+
+
+def sound_end(a):
+    """When the last loud 20 ms of the recording was heard after the moment in --after (a file
+    holding CLOCK_MONOTONIC seconds: when nod was told to stop)."""
+    rec = np.load(a.recording)
+    s = rec["samples"].astype(np.float64)
+    rate, block = int(rec["rate"]), int(rec["block"])
+    # The last sample of speech: louder than a tenth of its peak (to within a pitch period;
+    # 20 ms windows would add up to 20 ms).
+    loud = np.nonzero(np.abs(s) > 0.1 * np.abs(s).max())[0] if len(s) else []
+    if not len(loud):
+        raise SystemExit("nothing loud in the recording")
+    last = int(loud[-1])
+    starts = cycle_starts(rec)
+    cycle, within = divmod(last, block)
+    heard = starts[cycle] + within / rate + float(rec["latency_frames"]) / rate
+    print(json.dumps({"sound_end_ms": 1e3 * (heard - float(open(a.after).read()))}))
 
 
 def main():
@@ -279,9 +303,14 @@ def main():
     o.add_argument("--settle-s", type=float, default=2.0)
     o.add_argument("--csv")
     o.add_argument("--first-byte", help="a file holding when a stream's first byte was written")
+    e = sub.add_parser("sound-end")
+    e.add_argument("--recording", required=True)
+    e.add_argument("--after", required=True)
     a = p.parse_args()
     if a.cmd == "record":
         record(a.out)
+    elif a.cmd == "sound-end":
+        sound_end(a)
     else:
         offsets(a)
 

@@ -392,7 +392,8 @@ fn measured_from_outside_the_goals_reach_the_servos_with_the_sound_that_was_play
         .env("NOD", env!("CARGO_BIN_EXE_nod"))
         .env(
             "MODES",
-            "playback playback-uncorrected wall playback-freeze wall-freeze stream stream-stall",
+            "playback playback-uncorrected wall playback-freeze wall-freeze stream stream-stall \
+             stream-stop",
         )
         .env("SUMMARY", &summary)
         .output()
@@ -463,8 +464,20 @@ fn measured_from_outside_the_goals_reach_the_servos_with_the_sound_that_was_play
     // with 200 ms).
     for (mode, hold_ms) in [("stream", 0.0), ("stream-stall", 200.0)] {
         let first = figure(mode, "first_sound_ms_max");
-        assert!(first - hold_ms <= 80.0, "{mode}: first sound {first} ms: {said}");
+        assert!(
+            first - hold_ms <= 80.0,
+            "{mode}: first sound {first} ms: {said}"
+        );
     }
+    // Barge-in: `stop` on the control pipe ends the sound within 50 ms (the goal), and the
+    // head eases to neutral.
+    let end = figure("stream-stop", "sound_end_ms_max");
+    assert!(
+        end <= 50.0,
+        "the sound went on {end} ms after `stop`: {said}"
+    );
+    let stop_said = v["stream-stop"]["said"].as_str().unwrap_or_default();
+    assert!(stop_said.contains("(interrupted)"), "{stop_said}");
     // The stall made the sound wait (and the head with it), and nod said so.
     let stall_said = v["stream-stall"]["said"].as_str().unwrap_or_default();
     assert!(stall_said.contains("the speech paused"), "{stall_said}");

@@ -131,6 +131,16 @@ fn a_stream_that_sends_nothing_is_given_up_on_after_the_wait() {
 }
 
 #[test]
+fn a_control_that_is_not_a_named_pipe_is_refused() {
+    let file = tempfile::NamedTempFile::new().expect("file");
+    let path = file.path().to_str().expect("path");
+    let (ok, said) = speak_stdin(&["-", "--control", path], b"");
+    assert_refused(ok, &said, "not a named pipe (make one with `mkfifo");
+    let (ok, said) = speak_stdin(&["-", "--control", "/nonexistent/ctl"], b"");
+    assert_refused(ok, &said, "--control /nonexistent/ctl");
+}
+
+#[test]
 fn a_named_pipe_that_nobody_opens_is_given_up_on_too() {
     let dir = tempfile::tempdir().expect("tempdir");
     let fifo = dir.path().join("tts.fifo");

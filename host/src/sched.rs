@@ -20,6 +20,20 @@ pub const CONTROL: u8 = 40;
 /// The servo bus's I/O threads: just below the loop they serve.
 pub const BUS: u8 = 38;
 
+/// The sound device's callback thread (cpal's): above the control loop. A late control tick
+/// holds the head a period; a late callback underruns the device, and cpal's ALSA backend
+/// then drops that callback's sound (it calls `prepare` without writing it again).
+pub const AUDIO: u8 = 45;
+
+/// Asks for SCHED_FIFO at `priority` for the calling thread without a word (for a thread that
+/// must not print, such as an audio callback's): the priority it got, or 0.
+pub fn promote_quietly(priority: u8) -> u8 {
+    match try_fifo(priority) {
+        Scheduling::Fifo(p) => p,
+        Scheduling::Normal(_) => 0,
+    }
+}
+
 /// What a thread got.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Scheduling {

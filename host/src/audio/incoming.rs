@@ -47,6 +47,12 @@ pub enum IncomingError {
         /// How long nod waited.
         wait_s: f64,
     },
+    /// Stopped (Ctrl-C, `--control`) while the header was awaited.
+    #[error("{what}: stopped while waiting for speech")]
+    Stopped {
+        /// Where it was awaited.
+        what: String,
+    },
     /// The player's rate cannot be reached from the stream's.
     #[error(transparent)]
     Resampler(#[from] AudioError),
@@ -137,6 +143,7 @@ impl Incoming {
         what: &str,
         format: Format,
         wait: Duration,
+        stop: &AtomicBool,
     ) -> Result<Self, IncomingError> {
         let base = Instant::now();
         let shared = Arc::new(Shared::default());
@@ -162,13 +169,23 @@ impl Incoming {
                 what: what.to_string(),
                 error: StreamError::Io(e),
             })?;
-        let spec = match ready_rx.recv_timeout(wait) {
-            Ok(r) => r?,
-            Err(_) => {
-                return Err(IncomingError::Silent {
-                    what: what.to_string(),
-                    wait_s: wait.as_secs_f64(),
-                });
+        let until = base + wait;
+        let spec = loop {
+            match ready_rx.recv_timeout(Duration::from_millis(20)) {
+                Ok(r) => break r?,
+                Err(mpsc::RecvTimeoutError::Timeout)
+                    if Instant::now() < until && !stop.load(Ordering::Relaxed) => {}
+                Err(_) if stop.load(Ordering::Relaxed) => {
+                    return Err(IncomingError::Stopped {
+                        what: what.to_string(),
+                    });
+                }
+                Err(_) => {
+                    return Err(IncomingError::Silent {
+                        what: what.to_string(),
+                        wait_s: wait.as_secs_f64(),
+                    });
+                }
             }
         };
         Ok(Self {
@@ -428,14 +445,15 @@ mod tests {
     #[test]
     fn a_stream_that_is_not_speech_is_refused_before_anything_plays() {
         let wait = Duration::from_secs(5);
-        let e =
-            Incoming::open(|| Ok(&b"hello"[..]), "test", Format::Wav, wait).expect_err("refused");
+        let no = AtomicBool::new(false);
+        let e = Incoming::open(|| Ok(&b"hello"[..]), "test", Format::Wav, wait, &no)
+            .expect_err("refused");
         assert!(e.to_string().contains("ended inside its WAV header"), "{e}");
         let slow = Format::Raw {
             encoding: Encoding::S16le,
             rate_hz: 1_000,
         };
-        let e = Incoming::open(|| Ok(&b"\0\0"[..]), "test", slow, wait).expect_err("refused");
+        let e = Incoming::open(|| Ok(&b"\0\0"[..]), "test", slow, wait, &no).expect_err("refused");
         assert!(e.to_string().contains("1000 Hz"), "{e}");
     }
 
@@ -445,9 +463,20 @@ mod tests {
         let (rx, tx) = std::io::pipe().expect("pipe");
         let t0 = Instant::now();
         let wait = Duration::from_millis(200);
-        let e = Incoming::open(move || Ok(rx), "stdin", Format::Wav, wait).expect_err("refused");
+        let no = AtomicBool::new(false);
+        let e =
+            Incoming::open(move || Ok(rx), "stdin", Format::Wav, wait, &no).expect_err("refused");
         drop(tx);
         assert!(matches!(e, IncomingError::Silent { .. }), "{e}");
         assert!(t0.elapsed() >= Duration::from_millis(200));
+        // Told to stop meanwhile, it stops waiting.
+        let (rx, _tx) = std::io::pipe().expect("pipe");
+        let stop = AtomicBool::new(true);
+        let long = Duration::from_secs(60);
+        let t0 = Instant::now();
+        let e =
+            Incoming::open(move || Ok(rx), "stdin", Format::Wav, long, &stop).expect_err("stopped");
+        assert!(matches!(e, IncomingError::Stopped { .. }), "{e}");
+        assert!(t0.elapsed() < Duration::from_secs(5));
     }
 }

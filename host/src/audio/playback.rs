@@ -76,6 +76,9 @@ pub struct Playback {
     /// Waiting for a stream: what the callback last saw, and how the pauses went.
     starved: Arc<AtomicBool>,
     pauses: Arc<Pauses>,
+    /// Set to end the sound at once ([`Silencer`]).
+    silenced: Arc<AtomicBool>,
+    scheduling: Arc<std::sync::atomic::AtomicU8>,
     /// A stream's end, once its reader saw it (None for a clip).
     input_ended: Option<Arc<AtomicBool>>,
     base: Instant,
@@ -90,6 +93,17 @@ pub struct Playback {
 struct Pauses {
     count: AtomicU64,
     frames: AtomicU64,
+}
+
+/// Ends a playback's sound ([`Playback::silencer`]).
+#[derive(Debug, Clone)]
+pub struct Silencer(Arc<AtomicBool>);
+
+impl Silencer {
+    /// Silence from the next callback on.
+    pub fn silence(&self) {
+        self.0.store(true, Ordering::Release);
+    }
 }
 
 /// The player's end of a stream ([`Playback::start_stream`]): push mono samples at `rate_hz`
@@ -202,6 +216,22 @@ impl Playback {
         let rate_hz = out.rate;
         let p = out.play(pcm, u64::MAX, Some(Arc::clone(&ended)))?;
         Ok((p, Player { tx, rate_hz, ended }))
+    }
+
+    /// The SCHED_FIFO priority the device's callbacks run at (None: normal scheduling, or no
+    /// callback yet).
+    pub fn callback_priority(&self) -> Option<u8> {
+        match self.scheduling.load(Ordering::Relaxed) {
+            0 | 1 => None,
+            p => Some(p),
+        }
+    }
+
+    /// A handle that ends the sound from any thread (someone interrupts the robot): the next
+    /// callback plays silence, and a stream's sound still to come is taken and discarded. The
+    /// playback clock runs on through the silence, so the head can ease to neutral on it.
+    pub fn silencer(&self) -> Silencer {
+        Silencer(Arc::clone(&self.silenced))
     }
 
     /// Waits up to `limit` for the device's first callback; whether it came (a stream's
@@ -417,6 +447,8 @@ impl Output {
             starved: Arc::new(AtomicBool::new(false)),
             pauses: Arc::new(Pauses::default()),
             frames: Arc::new(AtomicU64::new(frames)),
+            silenced: Arc::new(AtomicBool::new(false)),
+            scheduling: Arc::default(),
             base: Instant::now(),
         };
         let errors = Arc::new(AtomicU64::new(0));
@@ -446,6 +478,8 @@ impl Output {
             finished: links.finished,
             starved: links.starved,
             pauses: links.pauses,
+            silenced: links.silenced,
+            scheduling: links.scheduling,
             input_ended,
             base: links.base,
             rate: self.rate,
@@ -498,7 +532,9 @@ impl FromF32 for f32 {
 const CALLBACK_MS: u32 = 32;
 
 /// A stream's callbacks, milliseconds: its first word is heard up to two of them after it
-/// arrives (measured from outside with 32 ms: 56–71 ms of overhead; the goal is 40).
+/// arrives (measured from outside with 32 ms: 56–71 ms of overhead; the goal is 40), and a stop
+/// ends the sound as late. 10 ms was refused by ALSA's plug over JACK (its period is 256
+/// frames at 48 kHz), and the device's own default then queued 700 ms.
 const STREAM_CALLBACK_MS: u32 = 16;
 
 /// Whether the device has missed its callbacks: none for three times the length of sound the
@@ -518,9 +554,20 @@ fn output_stream<T: cpal::SizedSample + FromF32 + Send + Sync + 'static>(
     errors: &Arc<AtomicU64>,
 ) -> Result<cpal::Stream, cpal::Error> {
     let errors = Arc::clone(errors);
+    let mut promoted = false;
+    let scheduling = Arc::clone(&feed.links.scheduling);
     dev.build_output_stream::<T, _, _>(
         config,
-        move |out, info| feed.fill(out, info, silence),
+        move |out, info| {
+            // Once, on cpal's own thread: an underrun under load loses sound (see
+            // `sched::AUDIO`). Quietly: this thread must not print; nod speak reports it.
+            if !promoted {
+                promoted = true;
+                let got = crate::sched::promote_quietly(crate::sched::AUDIO);
+                scheduling.store(got.max(1), Ordering::Relaxed);
+            }
+            feed.fill(out, info, silence)
+        },
         // Counted, not logged: this may run on the audio thread. `nod speak` reports the count.
         move |_e: cpal::Error| {
             errors.fetch_add(1, Ordering::Relaxed);
@@ -540,6 +587,9 @@ struct Links {
     starved: Arc<AtomicBool>,
     pauses: Arc<Pauses>,
     frames: Arc<AtomicU64>,
+    silenced: Arc<AtomicBool>,
+    /// The callback thread's SCHED_FIFO priority: 0 not yet known, 1 normal scheduling.
+    scheduling: Arc<std::sync::atomic::AtomicU8>,
     base: Instant,
 }
 
@@ -611,6 +661,10 @@ impl<T: FromF32> Feed<T> {
     fn fill(&mut self, out: &mut [T], info: &cpal::OutputCallbackInfo, silence: T) {
         let channels = self.links.channels.max(1);
         let want = out.len() / channels;
+        if self.links.silenced.load(Ordering::Acquire) {
+            self.silence(out, info, want, silence);
+            return;
+        }
         // Frames of the sound handed to the device now (silence past its end counts: the
         // clock runs on after the last word as it did during it).
         let handed = match &mut self.pcm {
@@ -661,6 +715,21 @@ impl<T: FromF32> Feed<T> {
             f.fill(silence);
         }
         self.next += handed as u64;
+    }
+
+    /// Silenced: silence that counts as frames (the clock runs on), a stream's sound taken and
+    /// discarded as it comes (its writer is not held back by a ring nobody plays from).
+    fn silence(&mut self, out: &mut [T], info: &cpal::OutputCallbackInfo, want: usize, silence: T) {
+        self.stamp(info, want);
+        out.fill(silence);
+        if let Pcm::Ring(r) = &mut self.pcm {
+            if let Ok(chunk) = r.rx.read_chunk(r.rx.slots()) {
+                chunk.commit_all();
+            }
+            r.waiting = false;
+            self.links.starved.store(false, Ordering::Release);
+        }
+        self.next += want as u64;
     }
 
     /// Publishes which frames this callback hands over and when the first is heard.
@@ -728,6 +797,8 @@ mod tests {
             starved: Arc::new(AtomicBool::new(false)),
             pauses: Arc::new(Pauses::default()),
             frames: Arc::new(AtomicU64::new(1000)),
+            silenced: Arc::new(AtomicBool::new(false)),
+            scheduling: Arc::default(),
             base: Instant::now(),
         };
         let (stamp, finished, history) = (
@@ -782,6 +853,8 @@ mod tests {
             starved: Arc::new(AtomicBool::new(false)),
             pauses: Arc::new(Pauses::default()),
             frames: Arc::new(AtomicU64::new(u64::MAX)),
+            silenced: Arc::new(AtomicBool::new(false)),
+            scheduling: Arc::default(),
             base: Instant::now(),
         }
     }
@@ -869,5 +942,45 @@ mod tests {
         fill(&mut out);
         assert_eq!(stamp.read().map(|h| (h.frame, h.end)), Some((350, 450)));
         assert!(out.iter().all(|s| *s == 0));
+    }
+
+    #[test]
+    fn silenced_the_sound_stops_at_the_next_callback_and_the_stream_is_drained() {
+        let (mut tx, rx) = rtrb::RingBuffer::new(1000);
+        let links = test_links();
+        let (stamp, silenced) = (Arc::clone(&links.stamp), Arc::clone(&links.silenced));
+        let ring = Ring {
+            rx,
+            hold: 1,
+            playing: false,
+            started: false,
+            waiting: false,
+            ended: Arc::new(AtomicBool::new(false)),
+        };
+        let mut feed = Feed::new(Pcm::Ring(ring), links);
+        let at = cpal::StreamInstant::from_nanos(1_000_000);
+        let info = cpal::OutputCallbackInfo::new(cpal::OutputStreamTimestamp {
+            callback: at,
+            playback: at,
+        });
+        for i in 0..900 {
+            tx.push(0.5 + i as f32 * 1e-4).expect("room");
+        }
+        let mut out = [0i16; 100];
+        feed.fill(&mut out, &info, 0);
+        assert!(out.iter().all(|s| *s > 0), "playing");
+        Silencer(silenced).silence();
+        assert_no_alloc::assert_no_alloc(|| feed.fill(&mut out, &info, 0));
+        assert!(out.iter().all(|s| *s == 0), "silent from the next callback");
+        assert_eq!(
+            tx.slots(),
+            1000,
+            "what was still to play was taken and discarded"
+        );
+        assert_eq!(
+            stamp.read().map(|h| (h.frame, h.end)),
+            Some((100, 200)),
+            "and the clock runs on through the silence"
+        );
     }
 }

@@ -31,7 +31,7 @@ fn run_simulated<'a>(
     _: &nod::robot::Robot,
     _: Voice<'a>,
     _: &mut Plan<'a>,
-    _: &AtomicBool,
+    _: &Arc<AtomicBool>,
     _: f64,
 ) -> Result<()> {
     Err(super::connect::no_sim())
@@ -56,6 +56,11 @@ pub struct Args {
     /// Default and least: what the model reads ahead of each frame (its features' lookahead).
     #[arg(long, value_name = "MS")]
     lookahead_ms: Option<f64>,
+    /// A named pipe: a `stop` line written there ends the speech as Ctrl-C does (the sound
+    /// within a callback, the head eased to neutral), for a dialogue system whose listener
+    /// hears the person interrupt.
+    #[arg(long, value_name = "FIFO")]
+    control: Option<PathBuf>,
     /// How long to wait for a stream's first sound, and how long it may then send nothing
     /// before nod gives up on it and eases the head to neutral, seconds [default: 30].
     #[arg(long, value_name = "S")]
@@ -236,13 +241,24 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     if !(-1000.0..=1000.0).contains(&args.lead_ms) {
         bail!("--lead-ms must be within ±1000 ms, not {}", args.lead_ms);
     }
-    // The stream's model, and its wait for the first sound, come before the head moves.
+    // Ctrl-C and --control first: a stop while a stream is awaited counts too.
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")?;
+    if let Some(fifo) = &args.control {
+        voice::control(fifo, &stop)?;
+    }
+    // The stream's model, and its wait for the header, come before the head moves.
     let (stream_model, file_trajectory, empty);
     let (voice, trajectory) = match voice::stream_source(args) {
         Some(source) => {
             stream_model = voice::stream_model(args)?;
             empty = nod::motion::Trajectory::default();
-            (voice::open_stream(args, source, &stream_model)?, &empty)
+            (
+                voice::open_stream(args, source, &stream_model, &stop)?,
+                &empty,
+            )
         }
         None => {
             voice::refuse_stream_flags(args)?;
@@ -256,14 +272,10 @@ pub fn run_cmd(args: &Args) -> Result<()> {
     };
     let mut plan = Plan::for_robot(&robot, trajectory);
     let period_s = 1.0 / f64::from(robot.shaper.control_rate_hz);
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = Arc::clone(&stop);
-    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-        .context("installing the Ctrl-C handler")?;
 
     if !use_sim {
         let mut head = open_head(&robot, &dest, false)?;
-        let mut started = voice::start(args, voice, &mut plan)?;
+        let mut started = voice::start(args, voice, &mut plan, &stop)?;
         let (targets, playback) = started.parts();
         let result = head.run_with(&plan, targets, &mut clock(args, playback), &stop);
         report_audio(playback);
@@ -284,8 +296,18 @@ fn report_audio(playback: Option<&Playback>) {
     if jumps > 0 || errors > 0 {
         eprintln!(
             "nod speak: the audio clock jumped {jumps} times (largest {largest_ms:.1} ms: \
-             underruns or a stalled device; the head followed the sound), {errors} device errors"
+             underruns or a stalled device; the head followed the sound), {errors} device errors \
+             (an underrun loses that callback's sound: cpal's ALSA backend does not write it again)"
         );
+    }
+    match p.callback_priority() {
+        Some(prio) => {
+            eprintln!("nod speak: the sound's callbacks ran with real-time (SCHED_FIFO {prio})")
+        }
+        None => eprintln!(
+            "nod speak: the sound's callbacks ran with normal scheduling: on a busy computer the \
+             device may underrun (README: \"Timing on a busy computer\")"
+        ),
     }
 }
 

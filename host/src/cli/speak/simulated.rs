@@ -16,6 +16,7 @@ use nod_sim::faults::Faults;
 use nod_sim::render::Look;
 use nod_sim::server::{self, Server};
 use std::path::Path;
+use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 /// Speaks `input` on an in-process simulated head, directly or through the bridge firmware.
@@ -24,7 +25,7 @@ pub(super) fn run_sim<'a>(
     robot: &Robot,
     voice: Voice<'a>,
     plan: &mut Plan<'a>,
-    stop: &AtomicBool,
+    stop: &Arc<AtomicBool>,
     period_s: f64,
 ) -> Result<()> {
     let mut faults = Faults::none();
@@ -70,14 +71,14 @@ fn direct<'a>(
     robot: &Robot,
     voice: Voice<'a>,
     plan: &mut Plan<'a>,
-    stop: &AtomicBool,
+    stop: &Arc<AtomicBool>,
     period_s: f64,
     sim: &Server,
 ) -> Result<Result<()>> {
     let path = sim.path().display().to_string();
     let mut servos = Servos::for_robot(&path, robot)?;
     servos.check_ready()?;
-    let mut started = voice::start(args, voice, plan)?;
+    let mut started = voice::start(args, voice, plan, stop)?;
     let (targets, audio) = started.parts();
     let r = run_with(&mut servos, plan, targets, &mut clock(args, audio), stop);
     report_audio(audio);
@@ -99,7 +100,7 @@ fn through_bridge<'a>(
     robot: &Robot,
     voice: Voice<'a>,
     plan: &mut Plan<'a>,
-    stop: &AtomicBool,
+    stop: &Arc<AtomicBool>,
     period_s: f64,
     sim: &Server,
 ) -> Result<Result<()>> {
@@ -115,7 +116,7 @@ fn through_bridge<'a>(
         .unwrap_or_else(crate::cli::qemu::default_firmware);
     let firmware = crate::cli::qemu::Firmware::start(&elf, sim.path())?;
     let mut link = Bridge::open(firmware.link(), robot.bus.baud_rate)?;
-    let mut started = voice::start(args, voice, plan)?;
+    let mut started = voice::start(args, voice, plan, stop)?;
     let (targets, audio) = started.parts();
     let r = bridged::run_with(&mut link, plan, targets, &mut clock(args, audio), stop);
     report_audio(audio);

@@ -14,6 +14,8 @@ use nod::live::LiveTargets;
 use nod::model::Predictor;
 use nod::motion::Trajectory;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// How long a stream's first sound is waited for, and how long it may go silent (`--wait-s`):
@@ -121,6 +123,7 @@ pub fn open_stream<'m>(
     args: &Args,
     (what, path): (String, Option<PathBuf>),
     model: &'m Predictor,
+    stop: &AtomicBool,
 ) -> Result<Voice<'m>> {
     let need_s =
         model.features().lookahead_frames() as f64 / f64::from(nod::features::FRAME_RATE_HZ);
@@ -157,8 +160,8 @@ pub fn open_stream<'m>(
     eprintln!("nod speak: waiting for speech on {what} (up to {wait_s:.0} s)");
     let wait = Duration::from_secs_f64(wait_s);
     let incoming = match path {
-        None => Incoming::open(|| Ok(std::io::stdin()), &what, format, wait)?,
-        Some(p) => Incoming::open(move || std::fs::File::open(p), &what, format, wait)?,
+        None => Incoming::open(|| Ok(std::io::stdin()), &what, format, wait, stop)?,
+        Some(p) => Incoming::open(move || std::fs::File::open(p), &what, format, wait, stop)?,
     };
     Ok(Voice::Stream {
         incoming,
@@ -168,16 +171,95 @@ pub fn open_stream<'m>(
     })
 }
 
-/// The sound playing, and where the head's targets come from.
+/// The sound playing, and where the head's targets come from. Dropped, it stops watching for
+/// a stop.
 pub struct Started<'m> {
     /// The sound (None with --no-audio or --lockstep).
     pub playback: Option<Playback>,
     /// A stream's live pipeline and its ending.
     live: Option<(LiveTargets<'m>, Ending)>,
     trajectory: &'m Trajectory,
+    /// Set when the run is over: the watch on the stop flag ends.
+    done: Arc<AtomicBool>,
+}
+
+impl Drop for Started<'_> {
+    fn drop(&mut self) {
+        self.done.store(true, Ordering::Release);
+    }
+}
+
+/// How often the stop flag is looked at while the sound plays: the sound ends within a
+/// callback of this (a person interrupting the robot should not hear it go on).
+const STOP_POLL: Duration = Duration::from_millis(2);
+
+/// Silences `p` as soon as `stop` is set (Ctrl-C, a `stop` line on `--control`), until `done`.
+fn silence_on_stop(p: &Playback, stop: &Arc<AtomicBool>) -> Arc<AtomicBool> {
+    let done = Arc::new(AtomicBool::new(false));
+    let (silencer, stop, finished) = (p.silencer(), Arc::clone(stop), Arc::clone(&done));
+    std::thread::spawn(move || {
+        while !finished.load(Ordering::Acquire) {
+            if stop.load(Ordering::Acquire) {
+                silencer.silence();
+                return;
+            }
+            std::thread::sleep(STOP_POLL);
+        }
+    });
+    done
+}
+
+/// `--control FIFO`: a `stop` line written there ends the speech as Ctrl-C does (a dialogue
+/// system's barge-in: the person interrupts the robot). Read on a thread of its own, reopened
+/// after each writer closes it.
+pub fn control(path: &Path, stop: &Arc<AtomicBool>) -> Result<()> {
+    use std::io::BufRead;
+    use std::os::unix::fs::FileTypeExt;
+    let kind = std::fs::metadata(path)
+        .map_err(|e| anyhow::anyhow!("--control {}: {e}", path.display()))?
+        .file_type();
+    if !kind.is_fifo() {
+        bail!(
+            "--control {}: not a named pipe (make one with `mkfifo {}`)",
+            path.display(),
+            path.display()
+        );
+    }
+    let (path, stop) = (path.to_path_buf(), Arc::clone(stop));
+    std::thread::spawn(move || {
+        let mut warned = false;
+        loop {
+            let Ok(f) = std::fs::File::open(&path) else {
+                return;
+            };
+            for line in std::io::BufReader::new(f).lines() {
+                let Ok(line) = line else { break };
+                match line.trim() {
+                    "stop" => stop.store(true, Ordering::Release),
+                    "" => {}
+                    other if !warned => {
+                        warned = true;
+                        eprintln!("nod speak: --control: `{other}` is not a command (`stop` is)");
+                    }
+                    _ => {}
+                }
+            }
+        }
+    });
+    Ok(())
 }
 
 impl<'m> Started<'m> {
+    /// No sound: the file's trajectory on the wall (or lockstep) clock.
+    fn silent(trajectory: &'m Trajectory) -> Self {
+        Self {
+            playback: None,
+            live: None,
+            trajectory,
+            done: Arc::new(AtomicBool::new(true)),
+        }
+    }
+
     /// The targets the loop follows (the file's trajectory or the stream's live pipeline), and
     /// the sound whose clock it follows.
     pub fn parts(&mut self) -> (&mut dyn Targets, Option<&Playback>) {
@@ -209,8 +291,14 @@ impl<'m> Started<'m> {
     }
 }
 
-/// Starts playing `voice` unless told not to, and sets the plan's lead when it plays.
-pub fn start<'m>(args: &Args, voice: Voice<'m>, plan: &mut Plan<'m>) -> Result<Started<'m>> {
+/// Starts playing `voice` unless told not to, and sets the plan's lead when it plays; the
+/// sound ends as soon as `stop` is set.
+pub fn start<'m>(
+    args: &Args,
+    voice: Voice<'m>,
+    plan: &mut Plan<'m>,
+    stop: &Arc<AtomicBool>,
+) -> Result<Started<'m>> {
     // Sound heard later than the device says: moving the same lead ahead of it means
     // sampling the targets that much less far ahead of the device's clock.
     let lead_s = (args.lead_ms - args.output_latency_ms) / 1000.0;
@@ -219,21 +307,13 @@ pub fn start<'m>(args: &Args, voice: Voice<'m>, plan: &mut Plan<'m>) -> Result<S
     match voice {
         Voice::File(input) => {
             if args.no_audio {
-                return Ok(Started {
-                    playback: None,
-                    live: None,
-                    trajectory,
-                });
+                return Ok(Started::silent(trajectory));
             }
             if args.lockstep {
                 eprintln!(
                     "nod speak: --lockstep runs faster than real time: the sound is not played"
                 );
-                return Ok(Started {
-                    playback: None,
-                    live: None,
-                    trajectory,
-                });
+                return Ok(Started::silent(trajectory));
             }
             let mut reader = WavReader::open(&input)?;
             let rate = reader.info().sample_rate_hz;
@@ -243,6 +323,7 @@ pub fn start<'m>(args: &Args, voice: Voice<'m>, plan: &mut Plan<'m>) -> Result<S
             eprintln!("nod speak: playing {} on `{}`", input.display(), p.device());
             plan.lead_s = lead_s;
             Ok(Started {
+                done: silence_on_stop(&p, stop),
                 playback: Some(p),
                 live: None,
                 trajectory,
@@ -273,6 +354,7 @@ pub fn start<'m>(args: &Args, voice: Voice<'m>, plan: &mut Plan<'m>) -> Result<S
             );
             plan.lead_s = lead_s;
             Ok(Started {
+                done: silence_on_stop(&p, stop),
                 playback: Some(p),
                 live: Some((live, ending)),
                 trajectory,
