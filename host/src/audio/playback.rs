@@ -438,19 +438,7 @@ impl Output {
         frames: u64,
         input_ended: Option<Arc<AtomicBool>>,
     ) -> Result<Playback, PlaybackError> {
-        let links = Links {
-            channels: self.channels,
-            rate_hz: self.rate,
-            stamp: Arc::new(Stamp::new()),
-            history: Arc::new(History::new()),
-            finished: Arc::new(AtomicBool::new(false)),
-            starved: Arc::new(AtomicBool::new(false)),
-            pauses: Arc::new(Pauses::default()),
-            frames: Arc::new(AtomicU64::new(frames)),
-            silenced: Arc::new(AtomicBool::new(false)),
-            scheduling: Arc::default(),
-            base: Instant::now(),
-        };
+        let links = Links::new(self.channels, self.rate, frames);
         let errors = Arc::new(AtomicU64::new(0));
         let stream = match pcm {
             Pcms::I16(pcm) => output_stream(
@@ -554,17 +542,24 @@ fn output_stream<T: cpal::SizedSample + FromF32 + Send + Sync + 'static>(
     errors: &Arc<AtomicU64>,
 ) -> Result<cpal::Stream, cpal::Error> {
     let errors = Arc::clone(errors);
-    let mut promoted = false;
-    let scheduling = Arc::clone(&feed.links.scheduling);
+    let mut pace = Pace::default();
+    let (scheduling, rate, channels) = (
+        Arc::clone(&feed.links.scheduling),
+        feed.links.rate_hz,
+        feed.links.channels.max(1),
+    );
     dev.build_output_stream::<T, _, _>(
         config,
         move |out, info| {
-            // Once, on cpal's own thread: an underrun under load loses sound (see
-            // `sched::AUDIO`). Quietly: this thread must not print; nod speak reports it.
-            if !promoted {
-                promoted = true;
-                let got = crate::sched::promote_quietly(crate::sched::AUDIO);
-                scheduling.store(got.max(1), Ordering::Relaxed);
+            // On cpal's own thread, once the device is seen to pace its callbacks: an
+            // underrun under load loses sound (see `sched::AUDIO`). Quietly: this thread must
+            // not print; nod speak reports it.
+            if let Some(paced) = pace.note(out.len() / channels, rate) {
+                let got = match paced {
+                    true => crate::sched::promote_quietly(crate::sched::AUDIO).max(1),
+                    false => 1,
+                };
+                scheduling.store(got, Ordering::Relaxed);
             }
             feed.fill(out, info, silence)
         },
@@ -574,6 +569,40 @@ fn output_stream<T: cpal::SizedSample + FromF32 + Send + Sync + 'static>(
         },
         None,
     )
+}
+
+/// Whether a device paces its callbacks, from its first [`Pace::CALLBACKS`]: a sink that takes
+/// sound as fast as it comes (a file, a null device) would spin a core at real-time priority,
+/// so only a paced one's callback thread asks for it.
+#[derive(Debug, Default)]
+struct Pace {
+    callbacks: u32,
+    frames: u64,
+    first: Option<Instant>,
+}
+
+impl Pace {
+    const CALLBACKS: u32 = 8;
+
+    /// Notes a callback of `frames` at `rate`; once, after the first few: whether they came
+    /// at least half as slowly as their sound lasts.
+    fn note(&mut self, frames: usize, rate: u32) -> Option<bool> {
+        let now = Instant::now();
+        let first = *self.first.get_or_insert(now);
+        self.callbacks = self.callbacks.saturating_add(1);
+        if self.callbacks > Self::CALLBACKS {
+            return None;
+        }
+        // The first callback's sound is not waited for (the device's buffer is filling).
+        if self.callbacks > 1 {
+            self.frames += frames as u64;
+        }
+        if self.callbacks < Self::CALLBACKS {
+            return None;
+        }
+        let sound_s = self.frames as f64 / f64::from(rate.max(1));
+        Some(now.duration_since(first).as_secs_f64() >= sound_s / 2.0)
+    }
 }
 
 /// What the callback shares with the rest: where it publishes, and when time 0 was.
@@ -591,6 +620,25 @@ struct Links {
     /// The callback thread's SCHED_FIFO priority: 0 not yet known, 1 normal scheduling.
     scheduling: Arc<std::sync::atomic::AtomicU8>,
     base: Instant,
+}
+
+impl Links {
+    /// Fresh links for `frames` of sound (u64::MAX: a stream, until it ends), time 0 now.
+    fn new(channels: usize, rate_hz: u32, frames: u64) -> Self {
+        Self {
+            channels,
+            rate_hz,
+            stamp: Arc::new(Stamp::new()),
+            history: Arc::new(History::new()),
+            finished: Arc::new(AtomicBool::new(false)),
+            starved: Arc::new(AtomicBool::new(false)),
+            pauses: Arc::new(Pauses::default()),
+            frames: Arc::new(AtomicU64::new(frames)),
+            silenced: Arc::new(AtomicBool::new(false)),
+            scheduling: Arc::default(),
+            base: Instant::now(),
+        }
+    }
 }
 
 /// What the callback plays from.
@@ -788,19 +836,7 @@ mod tests {
     #[test]
     fn the_playback_callback_neither_allocates_nor_blocks_and_publishes_its_clock() {
         let pcm: Arc<[i16]> = (0..1000).map(|i| i as i16).collect();
-        let links = Links {
-            channels: 2,
-            rate_hz: 16_000,
-            stamp: Arc::new(Stamp::new()),
-            history: Arc::new(History::new()),
-            finished: Arc::new(AtomicBool::new(false)),
-            starved: Arc::new(AtomicBool::new(false)),
-            pauses: Arc::new(Pauses::default()),
-            frames: Arc::new(AtomicU64::new(1000)),
-            silenced: Arc::new(AtomicBool::new(false)),
-            scheduling: Arc::default(),
-            base: Instant::now(),
-        };
+        let links = Links::new(2, 16_000, 1000);
         let (stamp, finished, history) = (
             Arc::clone(&links.stamp),
             Arc::clone(&links.finished),
@@ -842,21 +878,28 @@ mod tests {
         assert!(out[250..].iter().all(|s| *s == 0), "silence after the clip");
     }
 
+    #[test]
+    fn only_a_device_that_paces_its_callbacks_is_seen_as_paced() {
+        let mut unpaced = Pace::default();
+        let seen: Vec<_> = (0..20).filter_map(|_| unpaced.note(512, 16_000)).collect();
+        assert_eq!(
+            seen,
+            [false],
+            "decided once: callbacks as fast as they can come"
+        );
+        let mut paced = Pace::default();
+        let mut seen = Vec::new();
+        for _ in 0..Pace::CALLBACKS {
+            // 2 ms of sound a callback, 2 ms apart: paced as a real device paces them.
+            std::thread::sleep(Duration::from_millis(2));
+            seen.extend(paced.note(32, 16_000));
+        }
+        assert_eq!(seen, [true]);
+    }
+
     /// Links for a feed under test, mono at 16 kHz.
     fn test_links() -> Links {
-        Links {
-            channels: 1,
-            rate_hz: 16_000,
-            stamp: Arc::new(Stamp::new()),
-            history: Arc::new(History::new()),
-            finished: Arc::new(AtomicBool::new(false)),
-            starved: Arc::new(AtomicBool::new(false)),
-            pauses: Arc::new(Pauses::default()),
-            frames: Arc::new(AtomicU64::new(u64::MAX)),
-            silenced: Arc::new(AtomicBool::new(false)),
-            scheduling: Arc::default(),
-            base: Instant::now(),
-        }
+        Links::new(1, 16_000, u64::MAX)
     }
 
     #[test]
