@@ -27,7 +27,11 @@ fn nod_with_alsa(conf: &Path, dir: &Path, args: &[&str]) -> Output {
         .expect("nod runs")
 }
 
-/// An ALSA configuration whose default playback device writes a WAV file (unpaced).
+/// An ALSA configuration whose default playback device records into a WAV file what it passes
+/// on to JACK (paced: a sink that takes sound as fast as it comes, such as ALSA's null device,
+/// spins its callback thread and, beside a busy computer, writes hundreds of megabytes while
+/// nod runs). JACK's ports take floats, so the file holds 32-bit floats, which ALSA's file
+/// plugin labels as 32-bit integers ([`played_samples`] reads them as what they are).
 fn playback_into(wav: &Path) -> String {
     format!(
         r#"pcm.!default {{
@@ -37,37 +41,59 @@ fn playback_into(wav: &Path) -> String {
 }}
 pcm.tofile {{
     type file
-    slave.pcm "discard"
+    slave.pcm "jackout"
     file "{}"
     format "wav"
 }}
-pcm.discard {{
-    type null
+pcm.jackout {{
+    type jack
+    playback_ports {{
+        0 system:playback_1
+    }}
 }}
 "#,
         wav.display()
     )
 }
 
+/// The samples of what [`playback_into`] recorded, as 16-bit integers (exact: each float was
+/// an integer sample over 32768).
+fn played_samples(wav: &Path) -> Vec<i16> {
+    let bytes = std::fs::read(wav).expect("played WAV");
+    let data = bytes
+        .windows(4)
+        .position(|w| w == b"data")
+        .expect("a data chunk")
+        + 8;
+    bytes[data..]
+        .chunks_exact(4)
+        .map(|b| (f32::from_le_bytes([b[0], b[1], b[2], b[3]]) * 32768.0).round() as i16)
+        .collect()
+}
+
 #[test]
 fn speak_plays_the_speech_bit_exactly_while_the_head_moves() {
     let _one = serial();
+    // At the clip's rate: nothing resampled on the way to the file.
+    let jack = Jack::start_at("exact", "16000");
     let dir = tempfile::tempdir().expect("tempdir");
     let wav = dir.path().join("played.wav");
     let conf = dir.path().join("asound.conf");
     std::fs::write(&conf, playback_into(&wav)).expect("conf");
-    let out = nod_with_alsa(&conf, dir.path(), &["speak", "--telemetry", "t.csv"]);
+    let out = Command::new(env!("CARGO_BIN_EXE_nod"))
+        .current_dir(dir.path())
+        .env("ALSA_CONFIG_PATH", &conf)
+        .env("JACK_DEFAULT_SERVER", &jack.name)
+        .args(["speak", "--telemetry", "t.csv"])
+        .output()
+        .expect("nod runs");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(
         err.contains("playing") && err.contains("Default Audio Device"),
         "{err}"
     );
-    let played: Vec<i16> = hound::WavReader::open(&wav)
-        .expect("played WAV")
-        .samples::<i16>()
-        .map(|s| s.expect("sample"))
-        .collect();
+    let played = played_samples(&wav);
     let original = support::sample_i16();
     assert!(
         played.len() >= original.len(),
@@ -83,8 +109,6 @@ fn speak_plays_the_speech_bit_exactly_while_the_head_moves() {
         played[original.len()..].iter().all(|s| *s == 0),
         "silence after the speech"
     );
-    // This device is not paced (it takes samples as fast as they come), so the head's clock
-    // ran fast too: the telemetry exists, its timing means nothing here.
     assert!(dir.path().join("t.csv").exists());
 }
 
@@ -260,6 +284,11 @@ struct Jack {
 
 impl Jack {
     fn start(tag: &str) -> Jack {
+        Self::start_at(tag, "48000")
+    }
+
+    /// A server at `rate` Hz.
+    fn start_at(tag: &str, rate: &str) -> Jack {
         let name = format!("nod-{tag}-{}", std::process::id());
         let child = Command::new("jackd")
             .env("JACK_NO_AUDIO_RESERVATION", "1")
@@ -270,7 +299,7 @@ impl Jack {
                 "-d",
                 "dummy",
                 "-r",
-                "48000",
+                rate,
                 "-p",
                 "256",
             ])
