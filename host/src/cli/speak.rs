@@ -61,8 +61,9 @@ pub struct Args {
     /// hears the person interrupt.
     #[arg(long, value_name = "FIFO")]
     control: Option<PathBuf>,
-    /// How long to wait for a stream's first sound, and how long it may then send nothing
-    /// before nod gives up on it and eases the head to neutral, seconds [default: 30].
+    /// How long to wait for a stream's header (then nothing has moved), and how long it may
+    /// then send nothing, its first sound included, before nod gives up on it and eases the
+    /// head to neutral, seconds [default: 30].
     #[arg(long, value_name = "S")]
     wait_s: Option<f64>,
     #[command(flatten)]
