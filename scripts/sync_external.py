@@ -148,7 +148,8 @@ def heard_times(wav, rec):
     file: 0.2 s chunks found anywhere in the recording, then 20 ms pieces found within 0.4 s
     of their chunk's place (a freeze moves everything after it: the pieces find where). And
     the recording's loud 20 ms windows over the file's: 1 when nothing was dropped or doubled
-    (pauses add silence, not speech)."""
+    (pauses add silence, not speech). And the file times of the pieces loud enough to be
+    located: what could have been found."""
     import soundfile
     from scipy.signal import correlate, resample_poly
 
@@ -185,6 +186,9 @@ def heard_times(wav, rec):
 
     big, small, window = int(0.2 * rate), int(0.02 * rate), int(0.4 * rate)
     out = []
+    locatable = [p / rate for start in range(0, len(y) - big, big)
+                 for p in range(start, start + big, small)
+                 if np.sqrt(np.mean(y[p:p + small] ** 2)) >= loud]
     for start in range(0, len(y) - big, big):
         found = locate(start, big, 0, len(s))
         if found is None:
@@ -195,7 +199,7 @@ def heard_times(wav, rec):
             if f is not None:
                 out.append((p / rate, heard(f[0]), f[1]))
     loud_ratio = loud_windows(s, small, loud) / max(1, loud_windows(y, small, loud))
-    return out, loud_ratio
+    return out, loud_ratio, np.array(locatable)
 
 
 def content_shift(run, ref, period, settle_s):
@@ -217,7 +221,7 @@ def content_shift(run, ref, period, settle_s):
 
 def offsets(a):
     rec = np.load(a.recording)
-    located, loud_ratio = heard_times(a.wav, rec)
+    located, loud_ratio, locatable = heard_times(a.wav, rec)
     if not located:
         raise SystemExit("the speech was not found in the recording")
     t_run, g_run = read_goals(a.goals)
@@ -234,10 +238,13 @@ def offsets(a):
     skips = int(np.sum(gaps < -0.015))
     soonest_ms = float(1e3 * gaps.min()) if len(gaps) else 0.0
     rows = []
+    possible = 0
     # Row 0 is the start (goals := present); setpoint k (row k) carries the motion the
     # reference has for file time k × period + shift.
     for k in range(1, len(g_run)):
         tau = k * period + shift_s
+        i = int(np.searchsorted(locatable, tau, side="right")) - 1
+        possible += int(i >= 0 and tau - locatable[i] <= CHUNK_S)
         j = int(np.searchsorted(chunk_t, tau, side="right")) - 1
         if j < 0 or tau - chunk_t[j] > CHUNK_S:
             continue  # in silence or an unlocated stretch: when it was heard is not known
@@ -251,6 +258,8 @@ def offsets(a):
     v = np.array([r[1] for r in rows])
     result = {
         "setpoints": len(v),
+        # Setpoints whose moment of the file is loud enough to be located: the measure's most.
+        "setpoints_possible": possible,
         "goal_packets": len(g_run),
         "content_shift_ms": 1e3 * shift_s,
         "content_residual_ticks": residual,

@@ -112,6 +112,147 @@ fn speak_plays_the_speech_bit_exactly_while_the_head_moves() {
     assert!(dir.path().join("t.csv").exists());
 }
 
+/// Set in the child [`an_underrun_met_while_writing_loses_no_sound`] runs itself as, with the
+/// ALSA configuration it is to play through (the variable is read before cpal opens ALSA, and
+/// only a child process can be given it).
+const UNDERRUN_CHILD: &str = "NOD_TEST_UNDERRUN_CHILD";
+
+/// Callbacks the child plays, and the ones that stall past the device's buffer.
+const UNDERRUN_CALLBACKS: u32 = 100;
+const UNDERRUN_STALLS: [u32; 2] = [20, 60];
+
+/// cpal's ALSA backend dropped the period it was writing when the device underran then (a late
+/// callback; JACK catching up in bursts beside a busy computer): the listener lost 16 ms of
+/// speech. nod's patched cpal writes it after the gap (vendor/cpal/NOD-PATCH.md). A counting
+/// ramp is played through ALSA's file plugin in front of JACK, two callbacks sleeping 60 ms
+/// (past the 32 ms the device holds): every value must be recorded once, in order.
+#[test]
+fn an_underrun_met_while_writing_loses_no_sound() {
+    if std::env::var_os(UNDERRUN_CHILD).is_some() {
+        play_a_ramp_with_stalls();
+        return;
+    }
+    let _one = serial();
+    let jack = Jack::start_at("underrun", "16000");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let wav = dir.path().join("played.wav");
+    let conf = dir.path().join("asound.conf");
+    std::fs::write(&conf, playback_into(&wav)).expect("conf");
+    let out = Command::new(std::env::current_exe().expect("this test's executable"))
+        .args([
+            "an_underrun_met_while_writing_loses_no_sound",
+            "--exact",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env(UNDERRUN_CHILD, "1")
+        .env("ALSA_CONFIG_PATH", &conf)
+        .env("JACK_DEFAULT_SERVER", &jack.name)
+        .output()
+        .expect("the child runs");
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{said}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The test harness prints its own words on the same line.
+    let underruns: u32 = said
+        .split("underruns ")
+        .nth(1)
+        .and_then(|n| n.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("the child says how many underruns it met: {said}"));
+    // Without them the test would prove nothing.
+    assert!(
+        underruns >= 2,
+        "each stall underran the device: {underruns}"
+    );
+    let played: Vec<i16> = played_samples(&wav)
+        .into_iter()
+        .filter(|s| *s != 0)
+        .collect();
+    let period = 256;
+    assert!(
+        played.len() >= (UNDERRUN_CALLBACKS as usize - 2) * period,
+        "{} frames recorded",
+        played.len()
+    );
+    for (i, w) in played.windows(2).enumerate() {
+        assert_eq!(
+            w[1],
+            ramp(w[0]),
+            "frame {i}: {} follows {} (a period lost or doubled at an underrun)",
+            w[1],
+            w[0]
+        );
+    }
+    assert_eq!(played[0], 1, "the ramp from its start");
+}
+
+/// The ramp's value after `v`: 1, 2, … 30000, 1, … (never 0, which is silence).
+fn ramp(v: i16) -> i16 {
+    v % 30_000 + 1
+}
+
+/// The child of [`an_underrun_met_while_writing_loses_no_sound`]: the ramp through cpal on the
+/// default device, 256-frame periods at 16 kHz (JACK's, so nothing is resampled).
+fn play_a_ramp_with_stalls() {
+    use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
+    use std::sync::atomic::{AtomicU32, Ordering};
+    use std::sync::{Arc, mpsc};
+    let dev = cpal::default_host()
+        .default_output_device()
+        .expect("the default device");
+    let range = dev
+        .supported_output_configs()
+        .expect("its configurations")
+        .find(|r| {
+            r.sample_format() == cpal::SampleFormat::F32
+                && r.min_sample_rate() <= 16_000
+                && 16_000 <= r.max_sample_rate()
+        })
+        .expect("f32 at 16 kHz");
+    let mut config = range.with_sample_rate(16_000).config();
+    config.channels = 1;
+    config.buffer_size = cpal::BufferSize::Fixed(256);
+    let underruns = Arc::new(AtomicU32::new(0));
+    let counted = Arc::clone(&underruns);
+    let (done, finished) = mpsc::channel();
+    let (mut value, mut calls) = (0i16, 0u32);
+    let stream = dev
+        .build_output_stream::<f32, _, _>(
+            config,
+            move |out: &mut [f32], _| {
+                calls += 1;
+                if calls > UNDERRUN_CALLBACKS {
+                    out.fill(0.0);
+                    let _ = done.send(());
+                    return;
+                }
+                for v in out.iter_mut() {
+                    value = ramp(value);
+                    *v = f32::from(value) / 32768.0;
+                }
+                if UNDERRUN_STALLS.contains(&calls) {
+                    std::thread::sleep(std::time::Duration::from_millis(60));
+                }
+            },
+            move |e| {
+                if matches!(e.kind(), cpal::ErrorKind::Xrun) {
+                    counted.fetch_add(1, Ordering::Relaxed);
+                }
+            },
+            None,
+        )
+        .expect("the stream");
+    stream.play().expect("it plays");
+    finished
+        .recv_timeout(std::time::Duration::from_secs(30))
+        .expect("the callbacks came");
+    drop(stream);
+    println!("underruns {}", underruns.load(Ordering::Relaxed));
+}
+
 #[test]
 fn no_audio_device_is_a_clear_error_and_no_audio_runs_silently() {
     let _one = serial();
@@ -454,7 +595,12 @@ fn measured_from_outside_the_goals_reach_the_servos_with_the_sound_that_was_play
             figure(mode, "content_residual_ticks") < 1.0,
             "{mode}: {said}"
         );
-        assert!(figure(mode, "setpoints") > 150.0, "{mode}: {said}");
+        // The figures rest on most of the speech: the setpoints whose moment of the file was
+        // found in the recording, of those loud enough to be found.
+        assert!(
+            figure(mode, "setpoints") >= 0.5 * figure(mode, "setpoints_possible"),
+            "{mode}: {said}"
+        );
     }
     // The goal: |mean| ≤ 10 ms, p95 ≤ 20 ms.
     assert!(figure("playback", "mean_ms").abs() <= 10.0, "{said}");

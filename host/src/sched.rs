@@ -21,8 +21,8 @@ pub const CONTROL: u8 = 40;
 pub const BUS: u8 = 38;
 
 /// The sound device's callback thread (cpal's): above the control loop. A late control tick
-/// holds the head a period; a late callback underruns the device, and cpal's ALSA backend
-/// then drops that callback's sound (it calls `prepare` without writing it again).
+/// holds the head a period; a late callback underruns the device, and the sound pauses (nod's
+/// patched cpal writes that callback's sound again rather than drop it: vendor/cpal/NOD-PATCH.md).
 pub const AUDIO: u8 = 45;
 
 /// Asks for SCHED_FIFO at `priority` for the calling thread without a word (for a thread that

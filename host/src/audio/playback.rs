@@ -552,7 +552,7 @@ fn output_stream<T: cpal::SizedSample + FromF32 + Send + Sync + 'static>(
         config,
         move |out, info| {
             // On cpal's own thread, once the device is seen to pace its callbacks: an
-            // underrun under load loses sound (see `sched::AUDIO`). Quietly: this thread must
+            // underrun under load is a gap in the sound (see `sched::AUDIO`). Quietly: this thread must
             // not print; nod speak reports it.
             if let Some(paced) = pace.note(out.len() / channels, rate) {
                 let got = match paced {

@@ -298,7 +298,7 @@ fn report_audio(playback: Option<&Playback>) {
         eprintln!(
             "nod speak: the audio clock jumped {jumps} times (largest {largest_ms:.1} ms: \
              underruns or a stalled device; the head followed the sound), {errors} device errors \
-             (an underrun loses that callback's sound: cpal's ALSA backend does not write it again)"
+             (an underrun pauses the sound: the listener heard a gap, nothing was lost)"
         );
     }
     match p.callback_priority() {
