@@ -81,7 +81,7 @@ fn flags_that_do_not_fit_the_speech_are_refused_not_ignored() {
         (&["-", "--rate", "16000"], "--rate is for raw PCM"),
         (
             &["-", "--lookahead-ms", "9999"],
-            "--lookahead-ms must be 0..=5000",
+            "--lookahead-ms: the lookahead must be 0..=5000 ms",
         ),
         (&["-", "--wait-s", "0"], "--wait-s must be"),
         (&["-", "--no-audio"], "--no-audio does not go with a stream"),

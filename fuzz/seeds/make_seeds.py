@@ -49,6 +49,26 @@ sine = [0.3 * math.sin(i * 0.2) for i in range(1600)]
 wav("pcm16_mono_16k.wav", 16000, 1, 16, 1, sine)
 wav("pcm8_stereo_8k.wav", 8000, 2, 8, 1, sine[:800])
 wav("float_mono_44k.wav", 44100, 1, 32, 3, sine)
+
+
+def wav_stream(name, cut, rate, channels, bits, fmt, data, riff_len, data_len, extra=b""):
+    """A stream as a TTS writes it to a pipe: placeholder lengths, perhaps a chunk before the
+    data; the first byte picks the pieces the fuzz target cuts the data into."""
+    block = channels * bits // 8
+    header = (b"RIFF" + struct.pack("<I", riff_len) + b"WAVEfmt "
+              + struct.pack("<IHHIIHH", 16, fmt, channels, rate, rate * block, block, bits)
+              + extra + b"data" + struct.pack("<I", data_len))
+    (D / "wav_stream" / name).write_bytes(bytes([cut]) + header + data)
+
+
+(D / "wav_stream").mkdir(exist_ok=True)
+pcm16 = b"".join(struct.pack("<h", int(32767 * s)) for s in sine[:400])
+wav_stream("espeak_placeholder.bin", 3, 22050, 1, 16, 1, pcm16, 0x7FFFF024, 0x7FFFF000)
+wav_stream("unknown_zero_stereo.bin", 5, 16000, 2, 16, 1, pcm16 + b"\x01", 0, 0)
+wav_stream("float_ffffffff_list.bin", 0, 48000, 1, 32, 3,
+           b"".join(struct.pack("<f", s) for s in sine[:200]), 0xFFFFFFFF, 0xFFFFFFFF,
+           extra=b"LIST" + struct.pack("<I", 4) + b"INFO")
+wav_stream("declared_short.bin", 1, 8000, 1, 24, 1, b"\x00\x10\x20" * 50, 36 + 90, 90)
 (D / "trajectory_csv" / "short.csv").write_text(
     "time_s,pitch_deg,yaw_deg,roll_deg\n0,1,2,3\n0.01,NaN,2,3\n\n0.5,30,-70,inf\n")
 (D / "corpus_files" / "pose.csv").write_text(

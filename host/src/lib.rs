@@ -21,6 +21,7 @@ pub mod robot;
 pub mod sched;
 #[cfg(feature = "sim")]
 pub mod simulated;
+pub mod spoken;
 pub mod study;
 pub mod tune;
 pub mod web;

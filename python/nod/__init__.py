@@ -6,7 +6,8 @@ The same stages as the ``nod`` command line, for a robot application written in 
     angles = nod.predict(samples, 16000)          # frames x 3: pitch, yaw, roll in degrees, 100 Hz
     with nod.Head(sim=True) as head:              # or nod.Head(robot="robot.toml")
         head.speak(samples, 16000, audio=False)   # moves the head with the speech
-        listener = nod.Listener(head, rate=22050) # audio your TTS already produces
+        head.speak_stream(tts.stdout)             # a TTS's WAV stream: played as it comes
+        listener = nod.Listener(head, rate=22050) # audio your app plays itself
         listener.feed(chunk)                      # any chunk size
         listener.close()
 
@@ -17,14 +18,15 @@ arguments are ``ValueError``.
 
 from __future__ import annotations
 
-from typing import Any, Literal, Optional, Union
+import threading
+from typing import Any, BinaryIO, Iterable, Literal, Optional, Union
 
 import numpy as np
 import numpy.typing as npt
 
 from . import _nod
 
-__all__ = ["NodError", "Model", "Head", "Listener", "features", "predict"]
+__all__ = ["NodError", "Model", "Head", "Listener", "Speaker", "features", "predict"]
 
 NodError = _nod.NodError
 Model = _nod.Model
@@ -65,6 +67,9 @@ class Head:
 
     def __init__(self, robot: Optional[str] = None, sim: bool = False) -> None:
         self._inner = _nod.Head(robot, sim)
+        # The Speaker driving the head now, for stop() from another thread.
+        self._speaking: Optional["Speaker"] = None
+        self._lock = threading.Lock()
 
     def speak(
         self,
@@ -85,6 +90,45 @@ class Head:
         else:
             samples = _float32(speech)
         return self._inner.speak(samples, int(rate), audio, model)
+
+    def speak_stream(
+        self,
+        source: Union[BinaryIO, Iterable[Samples]],
+        rate: Optional[int] = None,
+        format: Optional[Literal["wav", "s16le", "f32le"]] = None,
+        lookahead_ms: Optional[float] = None,
+        model: Optional[Model] = None,
+        audio_device: Optional[str] = None,
+        wait_s: float = 30.0,
+        chunk_bytes: int = 4096,
+    ) -> dict[str, Any]:
+        """Speaks speech as it arrives, as ``nod speak -`` does: ``source`` is a binary
+        file-like (a TTS's stdout: a WAV stream unless ``format`` says raw PCM at ``rate``) or
+        an iterable of sample chunks at ``rate`` Hz. The sound plays as it comes, held back
+        ``lookahead_ms``; the head moves on its playback clock. Returns the run's summary
+        (``interrupted`` after :meth:`stop` or Ctrl-C, the head then eased to neutral)."""
+        reads = hasattr(source, "read")
+        if format is None:
+            format = ("wav" if rate is None else "s16le") if reads else "f32le"
+        if not reads and format != "f32le":
+            raise ValueError("chunks of samples are fed as float32: give format only with a file-like")
+        with Speaker(self, format, rate, lookahead_ms, model, audio_device, wait_s) as speaker:
+            if reads:
+                while data := source.read(chunk_bytes):  # type: ignore[union-attr]
+                    speaker.feed_bytes(data)
+            else:
+                for chunk in source:  # type: ignore[union-attr]
+                    speaker.feed(chunk)
+            return speaker.end()
+
+    def stop(self) -> None:
+        """Stops the speech the head is speaking (:meth:`speak_stream`, a :class:`Speaker`),
+        from any thread: the sound ends within a callback, the head eases to neutral. Nothing
+        happens when it is not speaking a stream."""
+        with self._lock:
+            speaking = self._speaking
+        if speaking is not None:
+            speaking.stop()
 
     def jog(self, joint: Literal["pitch", "yaw", "roll"], deg: float) -> float:
         """Moves one joint to ``deg`` within its limits and speeds, the others holding;
@@ -108,6 +152,91 @@ class Head:
 
     def __exit__(self, *exc: object) -> Literal[False]:
         self.close()
+        return False
+
+
+class Speaker:
+    """Speaks on ``head`` speech fed as a TTS synthesises it, as ``nod speak -`` does: the
+    sound played on the default output (or ``audio_device``) as it arrives, held back
+    ``lookahead_ms`` (default and least: what the model reads ahead), the head on its playback
+    clock, a pause in the input a pause in both. ``format`` "wav" takes a WAV stream (its
+    header says the rate; the length may be unknown), "s16le"/"f32le" raw mono PCM at
+    ``rate``; :meth:`feed` takes float samples ("f32le", the default with a ``rate``). The
+    head is the speaker's until :meth:`end`."""
+
+    def __init__(
+        self,
+        head: Head,
+        format: Optional[Literal["wav", "s16le", "f32le"]] = None,
+        rate: Optional[int] = None,
+        lookahead_ms: Optional[float] = None,
+        model: Optional[Model] = None,
+        audio_device: Optional[str] = None,
+        wait_s: float = 30.0,
+        lead_ms: float = 60.0,
+    ) -> None:
+        if format is None:
+            format = "wav" if rate is None else "f32le"
+        self._format = format
+        self._inner = _nod.Speaker(
+            head._inner, format, None if rate is None else int(rate), lookahead_ms, model,
+            audio_device, float(wait_s), float(lead_ms),
+        )
+        self._head = head
+        self._summary: Optional[dict[str, Any]] = None
+        with head._lock:
+            head._speaking = self
+
+    def feed(self, chunk: Samples) -> None:
+        """Feeds float samples (format "f32le"); blocks, without the GIL, while the sound is
+        far enough ahead of what plays. Discarded after :meth:`stop`."""
+        if self._format != "f32le":
+            raise ValueError(f"feed takes samples (format \"f32le\"); this speaker reads {self._format}: use feed_bytes")
+        a = _float32(chunk)
+        if not np.isfinite(a).all():
+            raise ValueError("samples must be finite")
+        self._inner.feed_bytes(a.astype("<f4", copy=False).tobytes())
+
+    def feed_bytes(self, data: bytes) -> None:
+        """Feeds the stream's next bytes, cut anywhere (a WAV stream's header first)."""
+        self._inner.feed_bytes(bytes(data))
+
+    def stop(self) -> None:
+        """Stops at once, from any thread (the person interrupted the robot): the sound ends
+        within a callback, what is still fed is discarded, the head eases to neutral."""
+        self._inner.stop()
+
+    @property
+    def latency_ms(self) -> float:
+        """How long the sound is held back before it plays, milliseconds."""
+        return float(self._inner.latency_ms)
+
+    def end(self) -> dict[str, Any]:
+        """Ends the input: the sound plays out, the head eases to neutral and is free again.
+        Returns the run's summary (the same one when called again)."""
+        if self._summary is None:
+            try:
+                self._summary = self._inner.end()
+            finally:
+                with self._head._lock:
+                    if self._head._speaking is self:
+                        self._head._speaking = None
+        return self._summary
+
+    def __enter__(self) -> "Speaker":
+        return self
+
+    def __exit__(self, *exc: object) -> Literal[False]:
+        if exc[0] is not None:
+            # An exception (Ctrl-C among them) on its way out: the speech stops, the head is
+            # eased out and free again, and that exception is the one to see.
+            self.stop()
+            try:
+                self.end()
+            except (NodError, KeyboardInterrupt):
+                pass
+        else:
+            self.end()
         return False
 
 

@@ -22,6 +22,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+mod speaker;
+
 pyo3::create_exception!(
     _nod,
     NodError,
@@ -527,6 +529,7 @@ fn _nod(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Model>()?;
     m.add_class::<Head>()?;
     m.add_class::<Listener>()?;
+    m.add_class::<speaker::Speaker>()?;
     m.add("NodError", m.py().get_type::<NodError>())?;
     Ok(())
 }

@@ -13,6 +13,7 @@ use nod::bus::control::{Plan, Targets};
 use nod::live::LiveTargets;
 use nod::model::Predictor;
 use nod::motion::Trajectory;
+use nod::spoken::{Hold, Spoken, silence_on_stop};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -44,10 +45,8 @@ pub enum Voice<'m> {
         incoming: Incoming,
         /// The live model that moves the head with it.
         model: &'m Predictor,
-        /// How long the sound is held back before it plays, seconds.
-        lookahead_s: f64,
-        /// How far ahead of the sound the model reads, seconds (its features' lookahead).
-        read_ahead_s: f64,
+        /// How long the sound is held back, and how far ahead the model reads.
+        hold: Hold,
     },
 }
 
@@ -125,20 +124,8 @@ pub fn open_stream<'m>(
     model: &'m Predictor,
     stop: &AtomicBool,
 ) -> Result<Voice<'m>> {
-    let need_s =
-        model.features().lookahead_frames() as f64 / f64::from(nod::features::FRAME_RATE_HZ);
-    let lookahead_s = match args.lookahead_ms {
-        Some(ms) if !(0.0..=5000.0).contains(&ms) => {
-            bail!("--lookahead-ms must be 0..=5000, not {ms}")
-        }
-        Some(ms) if ms / 1000.0 < need_s - 1e-9 => bail!(
-            "--lookahead-ms {ms}: the model reads {:.0} ms of the voice ahead of each frame; \
-             hold the sound back at least that long",
-            need_s * 1000.0
-        ),
-        Some(ms) => ms / 1000.0,
-        None => need_s,
-    };
+    let hold = nod::spoken::hold_for(model, args.lookahead_ms)
+        .map_err(|e| anyhow::anyhow!("--lookahead-ms: {e}"))?;
     let format = match (args.format, args.rate) {
         (StreamFormat::Wav, Some(_)) => {
             bail!("--rate is for raw PCM: a WAV stream's header says its rate")
@@ -166,8 +153,7 @@ pub fn open_stream<'m>(
     Ok(Voice::Stream {
         incoming,
         model,
-        lookahead_s,
-        read_ahead_s: need_s,
+        hold,
     })
 }
 
@@ -187,26 +173,6 @@ impl Drop for Started<'_> {
     fn drop(&mut self) {
         self.done.store(true, Ordering::Release);
     }
-}
-
-/// How often the stop flag is looked at while the sound plays: the sound ends within a
-/// callback of this (a person interrupting the robot should not hear it go on).
-const STOP_POLL: Duration = Duration::from_millis(2);
-
-/// Silences `p` as soon as `stop` is set (Ctrl-C, a `stop` line on `--control`), until `done`.
-fn silence_on_stop(p: &Playback, stop: &Arc<AtomicBool>) -> Arc<AtomicBool> {
-    let done = Arc::new(AtomicBool::new(false));
-    let (silencer, stop, finished) = (p.silencer(), Arc::clone(stop), Arc::clone(&done));
-    std::thread::spawn(move || {
-        while !finished.load(Ordering::Acquire) {
-            if stop.load(Ordering::Acquire) {
-                silencer.silence();
-                return;
-            }
-            std::thread::sleep(STOP_POLL);
-        }
-    });
-    done
 }
 
 /// `--control FIFO`: a `stop` line written there ends the speech as Ctrl-C does (a dialogue
@@ -332,25 +298,21 @@ pub fn start<'m>(
         Voice::Stream {
             incoming,
             model,
-            lookahead_s,
-            read_ahead_s,
+            hold,
         } => {
             let spec = incoming.spec();
-            let (p, player) = Playback::start_stream(spec.rate_hz, device, lookahead_s)?;
-            let (source, ending) = incoming.start(player)?;
-            let mut live = LiveTargets::new(source, model, false)?;
-            live.read_ahead(read_ahead_s);
-            // Ready once the device plays (silence until the sound comes): its start-up is
-            // then behind us, not in the first word's latency. A device that does not call
-            // back within a second is the playback clock's to handle, as for a file.
-            p.wait_running(Duration::from_secs(1));
+            let Spoken {
+                playback: p,
+                live,
+                ending,
+            } = nod::spoken::start(incoming, model, hold, device)?;
             eprintln!(
                 "nod speak: ready: the stream ({} Hz, {} channel{}) plays on `{}` as it arrives, held back {:.0} ms",
                 spec.rate_hz,
                 spec.channels,
                 if spec.channels == 1 { "" } else { "s" },
                 p.device(),
-                lookahead_s * 1000.0
+                hold.hold_s * 1000.0
             );
             plan.lead_s = lead_s;
             Ok(Started {
