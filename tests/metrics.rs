@@ -169,3 +169,64 @@ fn every_clip_score_matches_numpy_scipy_and_sklearn() {
         );
     }
 }
+
+/// The classifier two-sample test against `tests/fixtures/two_sample`
+/// (`make_two_sample_fixture.py`): its window statistics against numpy's, its AUC against
+/// scikit-learn's `roc_auc_score`, and its cross-validated AUC against scikit-learn's
+/// `BaggingClassifier` of decision trees on the same windows, within twice the spread the
+/// classifier's own random draws give scikit-learn's (measured there over 20 seeds).
+#[test]
+fn the_two_sample_test_agrees_with_numpy_and_scikit_learn() {
+    use nod::eval::two_sample::{ClipWindows, auc, test, windows};
+    let fx = support::fixture_json("tests/fixtures/two_sample/two_sample.json");
+    // 25 Hz samples, each held for four 100 Hz frames (as the corpus interpolates them).
+    let clips = |kind: &str| -> Vec<Vec<Angles>> {
+        fx["clips"][kind]
+            .as_array()
+            .expect("clips")
+            .iter()
+            .map(|c| angles(c).iter().flat_map(|a| [*a; 4]).collect())
+            .collect()
+    };
+    let win = |kind: &str| -> Vec<Vec<[f64; nod::eval::two_sample::DIM]>> {
+        clips(kind)
+            .iter()
+            .map(|c| windows(c, &vec![true; c.len()]))
+            .collect()
+    };
+    let real = win("real");
+    let expected = fx["real_windows"].as_array().expect("windows");
+    assert_eq!(real.len(), expected.len());
+    for (ours, theirs) in real.iter().zip(expected) {
+        let theirs = theirs.as_array().expect("clip windows");
+        assert_eq!(ours.len(), theirs.len());
+        for (w, t) in ours.iter().zip(theirs) {
+            for (d, (a, b)) in w.iter().zip(t.as_array().expect("window")).enumerate() {
+                let b = b.as_f64().expect("number");
+                assert!(
+                    (a - b).abs() < 1e-6,
+                    "statistic {d}: {a} against numpy's {b}"
+                );
+            }
+        }
+    }
+    let roc = &fx["roc"];
+    let scores: Vec<f64> = (roc["scores"].as_array().expect("scores").iter())
+        .map(|v| v.as_f64().expect("score"))
+        .collect();
+    let positive: Vec<bool> = (roc["positive"].as_array().expect("labels").iter())
+        .map(|v| v.as_bool().expect("label"))
+        .collect();
+    let a = auc(&scores, &positive).expect("both kinds");
+    assert!((a - roc["auc"].as_f64().expect("auc")).abs() < 1e-12, "{a}");
+    let spread = fx["auc_draw_spread"].as_f64().expect("spread");
+    for kind in ["lockstep", "quick", "same"] {
+        let pairs: Vec<ClipWindows> = real.iter().cloned().zip(win(kind)).collect();
+        let ours = test(&pairs, 7).expect("an AUC");
+        let theirs = fx["auc"][kind].as_f64().expect("sklearn's");
+        assert!(
+            (ours - theirs).abs() <= 2.0 * spread,
+            "{kind}: AUC {ours:.3} against scikit-learn's {theirs:.3} (its draws move it {spread:.3})"
+        );
+    }
+}

@@ -13,6 +13,7 @@ pub mod metrics;
 pub mod neck_rows;
 pub mod onsets;
 pub mod report;
+pub mod two_sample;
 
 use crate::corpus::{Angles, Clip, Corpus, Split};
 use crate::features::FeatureConfig;
@@ -112,6 +113,9 @@ pub struct MethodResult {
     /// Mean absolute difference between two samples for the same audio, degrees (TalkSHOW's
     /// diversity; 0 for a deterministic method).
     pub diversity_deg: Option<f64>,
+    /// How well a classifier tells its 4 s windows from the real motion's, cross-validated by
+    /// clip: AUC, 0.5 indistinguishable ([`two_sample`]).
+    pub two_sample_auc: Option<f64>,
     /// Per test clip: name and scores.
     pub clips: Vec<(String, Scores)>,
     /// Per test clip: the predicted trajectory (degrees, 100 Hz), for plots.
@@ -364,6 +368,7 @@ pub fn evaluate(
             se: Scores::default(),
             frechet: None,
             diversity_deg: None,
+            two_sample_auc: None,
             clips: vec![],
             trajectories: vec![],
         })
@@ -483,7 +488,18 @@ pub fn evaluate(
             truth.push((clip.name.clone(), clip.angles.clone(), clip.valid.clone()));
         }
     }
+    let real_two_sample: Vec<_> = truth
+        .iter()
+        .map(|(_, angles, valid)| two_sample::windows(angles, valid))
+        .collect();
     for (r, div) in results.iter_mut().zip(&diversity) {
+        let clips: Vec<two_sample::ClipWindows> = real_two_sample
+            .iter()
+            .zip(&r.trajectories)
+            .zip(&truth)
+            .map(|((real, pred), (_, _, valid))| (real.clone(), two_sample::windows(pred, valid)))
+            .collect();
+        r.two_sample_auc = two_sample::test(&clips, cfg.seed);
         let per_clip: Vec<Scores> = r.clips.iter().map(|(_, s)| *s).collect();
         r.mean = average(&per_clip);
         r.se = standard_error(&per_clip);

@@ -35,6 +35,7 @@ pub fn to_json(r: &Report) -> Value {
             o.extend(scores_json(&m.mean, Some(&m.se)));
             o.insert("frechet".into(), num(m.frechet));
             o.insert("diversity_deg".into(), num(m.diversity_deg));
+            o.insert("two_sample_auc".into(), num(m.two_sample_auc));
             let per_clip: Vec<Value> = m
                 .clips
                 .iter()
@@ -85,7 +86,7 @@ enum Better {
 }
 
 /// The measures a method is ranked on, each the way it is won.
-const MEASURES: [(&str, Better); 15] = [
+const MEASURES: [(&str, Better); 16] = [
     ("mse", Better::Lower),
     ("cca", Better::Higher),
     ("sync_gain", Better::Higher),
@@ -103,11 +104,14 @@ const MEASURES: [(&str, Better); 15] = [
     ("frechet", Better::Lower),
     ("axis_coupling", Better::LikeReal),
     ("axis_corr_error", Better::Lower),
+    // 0.5 is motion a classifier cannot tell from the real (below it is no better: folded).
+    ("two_sample_auc", Better::Lower),
 ];
 
 fn value(m: &MethodResult, measure: &str) -> Option<f64> {
     match measure {
         "frechet" => m.frechet,
+        "two_sample_auc" => m.two_sample_auc.map(|a| 0.5 + (a - 0.5).abs()),
         _ => m.mean.get(measure),
     }
     .filter(|v| v.is_finite())
@@ -191,7 +195,7 @@ pub fn to_table(r: &Report) -> String {
     }
     out += "\nhow it moves, against the real motion's distribution\n";
     out += &format!(
-        "{:<22} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9} {:>8} {:>8}\n",
+        "{:<22} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9} {:>8} {:>8} {:>7}\n",
         "method",
         "amp",
         "vel",
@@ -203,12 +207,13 @@ pub fn to_table(r: &Report) -> String {
         "jerk°/s³",
         "diversity",
         "coupling",
-        "axis err"
+        "axis err",
+        "AUC"
     );
     for m in &r.methods {
         let s = &m.mean;
         out += &format!(
-            "{:<22} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9} {:>8} {:>8}\n",
+            "{:<22} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>9} {:>8} {:>8} {:>7}\n",
             m.name,
             f(s.amplitude_ratio),
             f(s.velocity_ratio),
@@ -221,6 +226,7 @@ pub fn to_table(r: &Report) -> String {
             f(m.diversity_deg),
             f(s.axis_coupling),
             f(s.axis_corr_error),
+            f(m.two_sample_auc),
         );
     }
     let best = best_per_measure(r);
