@@ -354,6 +354,24 @@ impl Head {
     }
 }
 
+/// The model for live speech: `model`, or the bundled live model; refused if it cannot run on
+/// a stream.
+fn live_model(model: Option<&Model>) -> PyResult<Predictor> {
+    let model = match model {
+        Some(m) => m.inner.clone(),
+        None => Bundled::Live.model().map(Predictor::Network).map_err(err)?,
+    };
+    nod::live::check_model(&model).map_err(err)?;
+    Ok(model)
+}
+
+/// The head's robot and its servos, taken for a listener or a speaker until it gives them back.
+fn take_head(py: Python<'_>, head: &Py<Head>) -> PyResult<(Robot, Servos)> {
+    let mut h = head.borrow_mut(py);
+    let servos = (h.servos.take()).ok_or_else(|| err("the head is closed or busy"))?;
+    Ok((h.robot.clone(), servos))
+}
+
 /// What the listener's control thread gives back.
 type Finished = (Servos, Result<Summary, String>, LiveStats);
 
@@ -380,21 +398,8 @@ impl Listener {
                 "rate must be 8000..=192000 Hz, not {rate}"
             )));
         }
-        let model = match model {
-            Some(m) => m.inner.clone(),
-            None => Bundled::Live.model().map(Predictor::Network).map_err(err)?,
-        };
-        nod::live::check_model(&model).map_err(err)?;
-        let (robot, servos) = {
-            let mut h = head.borrow_mut(py);
-            let robot = h.robot.clone();
-            (
-                robot,
-                h.servos
-                    .take()
-                    .ok_or_else(|| err("the head is closed or busy"))?,
-            )
-        };
+        let model = live_model(model)?;
+        let (robot, servos) = take_head(py, &head)?;
         let (reader, writer) = std::io::pipe().map_err(err)?;
         let lookahead = model.features().lookahead_frames();
         let smoothing = nod::live::smoothing_frames(&model);

@@ -3,13 +3,13 @@
 //! -` does ([`nod::spoken`]). The bytes go through a pipe to the same stream reader the command
 //! line uses, so a WAV stream's header, raw PCM and bad input are handled alike.
 
-use super::{Head, Model, err, interruptible, summary};
+use super::{Head, Model, err, interruptible, live_model, summary, take_head};
 use nod::audio::clock::PlaybackClock;
 use nod::audio::incoming::{Format, Incoming};
 use nod::audio::stream::Encoding;
 use nod::bus::control::{Plan, Summary, run_with};
 use nod::bus::servos::Servos;
-use nod::model::{Bundled, Predictor};
+use nod::model::Predictor;
 use nod::motion::Trajectory;
 use nod::robot::Robot;
 use nod::spoken::{Hold, Spoken, silence_on_stop};
@@ -101,21 +101,10 @@ impl Speaker {
                 "lead_ms must be within ±1000 ms, not {lead_ms}"
             )));
         }
-        let model = match model {
-            Some(m) => m.inner.clone(),
-            None => Bundled::Live.model().map(Predictor::Network).map_err(err)?,
-        };
-        nod::live::check_model(&model).map_err(err)?;
+        let model = live_model(model)?;
         let hold = nod::spoken::hold_for(&model, lookahead_ms)
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let (robot, servos) = {
-            let mut h = head.borrow_mut(py);
-            let servos = h
-                .servos
-                .take()
-                .ok_or_else(|| err("the head is closed or busy"))?;
-            (h.robot.clone(), servos)
-        };
+        let (robot, servos) = take_head(py, &head)?;
         let (reader, writer) = std::io::pipe().map_err(err)?;
         let stop = Arc::new(AtomicBool::new(false));
         let setup = Setup {
