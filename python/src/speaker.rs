@@ -144,10 +144,7 @@ impl Speaker {
             .as_ref()
             .is_none_or(JoinHandle::is_finished);
         if ended {
-            return match self.finish(py)? {
-                Ok(_) => Err(err("the speech has ended: nothing more is taken")),
-                Err(why) => Err(err(why)),
-            };
+            return Err(self.why_ended(py)?);
         }
         let written = {
             let mut input = self.input.lock().unwrap_or_else(PoisonError::into_inner);
@@ -160,13 +157,7 @@ impl Speaker {
             Ok(()) => Ok(()),
             // The reader has gone: the speech ended (stopped, a bad stream, the servos).
             Err(_) if self.stop.load(Ordering::Acquire) => Ok(()),
-            Err(_) => match self.finish(py)? {
-                Ok(_) => Err(err(
-                    "the speech has ended (its WAV header's length is all played): nothing \
-                     more is taken",
-                )),
-                Err(why) => Err(err(why)),
-            },
+            Err(_) => Err(self.why_ended(py)?),
         }
     }
 
@@ -195,6 +186,18 @@ impl Speaker {
 }
 
 impl Speaker {
+    /// Why nothing more is taken, once the speech has ended: its error, or that it is over
+    /// (a WAV header's declared length all played).
+    fn why_ended(&self, py: Python<'_>) -> PyResult<PyErr> {
+        Ok(match self.finish(py)? {
+            Ok(_) => err(
+                "the speech has ended (its WAV header's length is all played): nothing \
+                 more is taken",
+            ),
+            Err(why) => err(why),
+        })
+    }
+
     /// Waits for the speaking thread (Ctrl-C stops it), gives the servos back to the head and
     /// keeps how the run ended.
     fn finish(&self, py: Python<'_>) -> PyResult<Ended> {
