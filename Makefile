@@ -7,7 +7,7 @@ SAMPLE := assets/speech/arctic_a0007.wav
 # does not rebuild it.
 export PYO3_PYTHON := $(CURDIR)/.venv/bin/python
 
-.PHONY: run test setup lint robot-build firmware unit stress python fuzz reference-check bench
+.PHONY: run test setup lint robot-build firmware unit-build unit stress python fuzz reference-check bench
 
 ## The main job: the bundled speech moves the simulated head (features → network → shaper →
 ## Dynamixel bus on a pty → MuJoCo), in real time, and a video of it with the speech. The build
@@ -16,8 +16,15 @@ run: setup
 	$(CARGO) run --release --quiet --features sim -- speak $(SAMPLE) --no-audio --render target/nod-speak.mp4
 
 ## Every test: formatting, lints, no_std build, the robot build, unit, property and integration
-## tests. The workspace builds with the simulated head (cargo feature `sim`).
-test: setup lint robot-build firmware unit stress python fuzz
+## tests. The workspace builds with the simulated head (cargo feature `sim`). The fuzz targets
+## are built while the unit, stress and Python tests run (mostly waiting on real time), then
+## fuzzed.
+test: setup lint robot-build firmware unit-build
+	@scripts/fuzz --build >target/fuzz-build.log 2>&1 & build=$$!; status=0; \
+	$(MAKE) --no-print-directory unit stress python || status=$$?; \
+	wait $$build || { echo "the fuzz build failed:"; cat target/fuzz-build.log; exit 1; }; \
+	exit $$status
+	$(MAKE) --no-print-directory fuzz
 
 setup:
 	@scripts/setup
@@ -56,12 +63,21 @@ firmware:
 ## The test files `stress` runs beside a load are run there, not twice.
 STRESSED := bridge_chain speak
 TEST_FILES := $(filter-out $(STRESSED),$(basename $(notdir $(wildcard tests/*.rs sim/tests/*.rs))))
-unit:
-	$(CARGO) test --workspace --release --features nod/sim --lib --bins $(addprefix --test ,$(TEST_FILES))
-	# The patched dynamixel2's own tests, nod's stuffing cases among them (NOD-PATCH.md).
+## Every test executable, built (the unit tests run them; `make test` builds the fuzz targets
+## after it, not beside it, as both compile on every core).
+unit-build:
+	$(CARGO) test --workspace --release --features nod/sim --no-run --quiet
+	$(CARGO) test --manifest-path vendor/dynamixel2/Cargo.toml --release --lib --target-dir target --no-run --quiet
+## The test files on two lanes (scripts/unit_tests), beside them tests/speak.rs's hardware twins
+## through `nod sim`'s pty as through a robot's port; then the patched dynamixel2's own tests,
+## nod's stuffing cases among them (NOD-PATCH.md).
+unit: unit-build
+	@scripts/hardware_twins_on_sim >target/hardware-twins.log 2>&1 & twins=$$!; status=0; \
+	scripts/unit_tests $(addprefix --test ,$(TEST_FILES)) || status=$$?; \
+	if wait $$twins; then tail -n 3 target/hardware-twins.log; \
+	else echo "the hardware twins on the simulated head failed:"; cat target/hardware-twins.log; exit 1; fi; \
+	exit $$status
 	$(CARGO) test --manifest-path vendor/dynamixel2/Cargo.toml --release --lib --target-dir target
-	# tests/speak.rs's hardware twins, through `nod sim`'s pty as through a robot's port.
-	scripts/hardware_twins_on_sim
 
 ## The bridge and speak tests, beside `stress-ng --cpu 4` (a busy robot computer): they must
 ## hold there (`scripts/stress_tests 20 …` for the 20-run check).

@@ -512,6 +512,60 @@ fn leave_one_source_out_needs_the_group_column_and_folds_by_it() {
         "5",
     ]);
     assert!(table.contains("leave-one-source-out (2 folds)"), "{table}");
+    // Nested selection chooses on the training sources alone: with one training source per
+    // fold there is nothing to choose on, and it says so rather than choosing on the test.
+    let nested = |extra: &[&str]| {
+        let mut a = vec![
+            "eval",
+            "--corpus",
+            s(dir.path()),
+            "--by-source",
+            "--epochs",
+            "2",
+        ];
+        a.extend_from_slice(extra);
+        a.iter().map(|x| x.to_string()).collect::<Vec<_>>()
+    };
+    let call = |v: Vec<String>, ok: bool| {
+        let args: Vec<&str> = v.iter().map(String::as_str).collect();
+        if ok { run_ok(&args) } else { run_err(&args) }
+    };
+    let err = call(nested(&["--nested"]), false);
+    assert!(
+        err.contains("--nested chooses how a linear readout"),
+        "{err}"
+    );
+    let err = call(nested(&["--nested", "--features", "prosody"]), false);
+    assert!(err.contains("at least 2 sources"), "{err}");
+    std::fs::write(
+        dir.path().join("MANIFEST.tsv"),
+        "clip\tspeaker\tsplit\tgroup\nplain\ta\ttrain\tone\nquiet\tb\ttrain\tthree\n\
+         reversed\tc\ttest\ttwo\n",
+    )
+    .expect("manifest");
+    let table = call(nested(&["--nested", "--features", "prosody"]), true);
+    assert!(table.contains("leave-one-source-out (3 folds)"), "{table}");
+    let row = table
+        .lines()
+        .find(|l| l.starts_with("nested "))
+        .unwrap_or_default();
+    assert!(row.split_whitespace().count() > 5, "a nested row: {table}");
+    let chosen = table
+        .split("the recipe each fold chose")
+        .nth(1)
+        .unwrap_or_default();
+    assert_eq!(chosen.matches("(held out: ").count(), 3, "{table}");
+    for clip in ["plain", "quiet", "reversed"] {
+        assert!(chosen.contains(&format!("(held out: {clip})")), "{table}");
+    }
+    assert!(table.contains("← chosen"), "{table}");
+    let ship = table
+        .lines()
+        .find(|l| l.starts_with("ship: nod train --corpus "));
+    assert!(
+        ship.is_some_and(|l| l.contains("--features prosody --linear --all-clips")),
+        "{table}"
+    );
 }
 
 #[test]
@@ -569,6 +623,44 @@ fn nod_train_gives_a_prosody_model_its_neck_or_refuses_why_not() {
             assert_eq!(t["hz"], 1.0, "{t}");
             assert!(said.contains("pause texture 1 Hz"), "{said}");
         }
+    }
+    // A texture kept in talk is fitted to the heads' amplitude, the turns' readout shared.
+    go(
+        train(&[
+            "--features",
+            "prosody",
+            "--texture-hz",
+            "0.5",
+            "--texture-talk",
+            "1",
+            "--turn-readout",
+            "0.5",
+        ]),
+        true,
+    );
+    assert_eq!(neck_of()["readout"], serde_json::json!([1.0, 0.5, 0.5]));
+    let t = &neck_of()["texture"];
+    if !t.is_null() {
+        assert_eq!(
+            (t["hz"].as_f64(), t["talk"].as_f64()),
+            (Some(0.5), Some(1.0))
+        );
+        assert_eq!(t["deg"][0], 0.0, "no pitch without --texture-pitch: {t}");
+    }
+    for (bad, why) in [
+        (
+            &["--turn-readout", "1.5"][..],
+            "--turn-readout 1.5: outside 0..=1",
+        ),
+        (
+            &["--texture-hz", "1", "--texture-talk", "2"][..],
+            "--texture-talk 2: outside 0..=1",
+        ),
+    ] {
+        let mut a = vec!["--features", "prosody"];
+        a.extend_from_slice(bad);
+        let err = go(train(&a), false);
+        assert!(err.contains(why), "{bad:?}: {err}");
     }
     let err = go(train(&["--pause-gain", "0.5"]), false);
     assert!(

@@ -60,6 +60,57 @@ pub struct Args {
     /// prosody-live, blend, blend-live).
     #[arg(long, value_enum, default_value_t = FeatureSet::Standard, conflicts_with = "model")]
     features: FeatureSet,
+    /// Add the `nested` row: each fold's recipe (pitch advance, the turns' share of the
+    /// readout, the motion texture, or the bundled file model's taps and accents) chosen on
+    /// inner folds of its training sources alone, closest to the real motion there; then the
+    /// same choice on every clip, printed as the `nod train` flags to ship. Needs a front end
+    /// with the prosody bank and a corpus with sources (MANIFEST.tsv `group`).
+    #[arg(long, conflicts_with = "model")]
+    nested: bool,
+    /// With --nested: the inner folds, each a group of training sources (at least the number
+    /// of sources: leave-one-source-out inside).
+    #[arg(long, default_value_t = 5, requires = "nested")]
+    inner_folds: usize,
+}
+
+/// The `nested` row's choice per fold, then the same choice on every clip: what to ship.
+fn ship(
+    corpus: &corpus::Corpus,
+    cfg: &EvalConfig,
+    args: &Args,
+    r: &nod::eval::Report,
+) -> Result<()> {
+    println!("\nnested: the recipe each fold chose on its training sources");
+    for (held_out, choice) in &r.nested {
+        println!(
+            "  {}  (held out: {})",
+            choice.recipe.name(),
+            held_out.join(" ")
+        );
+    }
+    let k = cfg.nested.unwrap_or(args.inner_folds);
+    eprintln!("nod: choosing on every clip ({k} inner folds of sources) …");
+    let clips: Vec<&corpus::Clip> = corpus.clips.iter().collect();
+    let choice = nod::eval::nested::choose(&clips, cfg, k, 0)?;
+    println!(
+        "\nnested: recipe per candidate, loss on inner folds of every clip (lower: closer to the real motion)"
+    );
+    for (r, loss) in &choice.losses {
+        let mark = if *r == choice.recipe {
+            "  ← chosen"
+        } else {
+            ""
+        };
+        println!("  {loss:.4}  {}{mark}", r.name());
+    }
+    println!(
+        "ship: nod train --corpus {} --features {} --linear --all-clips {}",
+        args.corpus.display(),
+        clap::ValueEnum::to_possible_value(&args.features)
+            .map_or_else(String::new, |v| v.get_name().to_string()),
+        choice.recipe.train_flags()
+    );
+    Ok(())
 }
 
 /// Runs the command.
@@ -101,8 +152,20 @@ pub fn run(args: &Args) -> Result<()> {
         None if args.by_source => Protocol::Sources,
         None => Protocol::ManifestSplit,
     };
-    let cfg = EvalConfig::new(protocol, args.train, training, args.seed)
+    let mut cfg = EvalConfig::new(protocol, args.train, training, args.seed)
         .with_features(opts.features.clone());
+    if args.nested {
+        if !opts.features.front_end.has_bank() {
+            bail!(
+                "--nested chooses how a linear readout of the prosody bank moves the head: use \
+                 --features prosody, prosody-live, blend or blend-live"
+            );
+        }
+        if protocol == Protocol::ManifestSplit && !args.train {
+            bail!("--nested trains per fold: add --train, --by-source or --by-speaker");
+        }
+        cfg.nested = Some(args.inner_folds);
+    }
     let r = evaluate(&corpus, model.as_ref(), &cfg, &mut |msg| {
         eprintln!("nod: {msg}")
     })?;
@@ -115,6 +178,9 @@ pub fn run(args: &Args) -> Result<()> {
             serde_json::to_string_pretty(&report::to_json(&r))?
         )?;
         out.commit()?;
+    }
+    if args.nested {
+        ship(&corpus, &cfg, args, &r)?;
     }
     if let Some(dir) = &args.plot {
         super::plot::draw(&r, dir)?;

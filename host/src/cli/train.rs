@@ -115,6 +115,25 @@ pub struct Args {
     /// overshoots it).
     #[arg(long, value_name = "SHARE", requires = "texture_hz", default_value_t = texture::DEFAULT_OF_REAL)]
     texture_stillness: f64,
+    /// Keep this share of the texture while talking too (0..=1; 0, the default, fills the
+    /// pauses only). Above 0 the texture's deviation per axis is fitted instead so that the
+    /// model moves on its training clips as much as their heads do (`nod eval`'s amplitude
+    /// ratio 1 per axis), and --texture-stillness does not apply.
+    #[arg(
+        long,
+        value_name = "SHARE",
+        requires = "texture_hz",
+        conflicts_with = "texture_stillness"
+    )]
+    texture_talk: Option<f32>,
+    /// With --texture-talk: the texture moves the pitch too (by default only yaw and roll).
+    #[arg(long, requires = "texture_talk")]
+    texture_pitch: bool,
+    /// Share of the readout's motion kept on yaw and roll, 0..=1 (default 1; the pitch keeps
+    /// all of it): one readout driving three joints moves them in lockstep, and the voice
+    /// leads the nods better than the turns and tilts (README "Axes like a person's").
+    #[arg(long, value_name = "SHARE", conflicts_with = "no_neck")]
+    turn_readout: Option<f32>,
     /// Play the model's pitch this many milliseconds ahead of the voice, after the neck (whole
     /// 10 ms frames, at most 1000; chosen on half of the corpus's speakers: 500 alone, 150 with
     /// the bundled model's --pitch-taps): the predicted nods lag the real ones. For files only:
@@ -155,12 +174,13 @@ fn neck(args: &Args, features: &FeatureConfig) -> Result<Option<NeckConfig>> {
     let asked = args.neck_hz.is_some()
         || args.pause_gain.is_some()
         || args.no_neck
-        || args.texture_hz.is_some();
+        || args.texture_hz.is_some()
+        || args.turn_readout.is_some();
     if !features.front_end.has_bank() {
         if asked {
             bail!(
-                "--neck-hz, --pause-gain, --no-neck and --texture-hz need --features prosody, \
-                 prosody-live, blend or blend-live"
+                "--neck-hz, --pause-gain, --no-neck, --texture-hz and --turn-readout need \
+                 --features prosody, prosody-live, blend or blend-live"
             );
         }
         return Ok(None);
@@ -172,9 +192,18 @@ fn neck(args: &Args, features: &FeatureConfig) -> Result<Option<NeckConfig>> {
         natural_hz: args.neck_hz.unwrap_or(NeckConfig::DEFAULT.natural_hz),
         pause_gain: args.pause_gain.unwrap_or(NeckConfig::DEFAULT.pause_gain),
         texture: None,
+        readout: None,
     };
     n.check()
         .map_err(|e| anyhow::anyhow!("--neck-hz / --pause-gain: {e}"))?;
+    let n = match args.turn_readout {
+        Some(share) if (0.0..=1.0).contains(&share) => NeckConfig {
+            readout: Some([1.0, share, share]),
+            ..n
+        },
+        Some(share) => bail!("--turn-readout {share}: outside 0..=1"),
+        None => n,
+    };
     Ok(Some(n))
 }
 
@@ -201,6 +230,9 @@ pub fn run(args: &Args) -> Result<()> {
     let features = args.features.or_low_latency(args.low_latency).config();
     let neck = neck(args, &features)?;
     let texture_hz = texture_hz(args)?;
+    if let Some(t) = args.texture_talk.filter(|t| !(0.0..=1.0).contains(t)) {
+        bail!("--texture-talk {t}: outside 0..=1 (the share of the texture kept while talking)");
+    }
     if !(0.0..=2.0).contains(&args.texture_stillness) {
         bail!(
             "--texture-stillness {}: outside 0..=2 (a share of the training heads' stillness)",
@@ -278,8 +310,21 @@ pub fn run(args: &Args) -> Result<()> {
     .and_then(|m| m.with_pitch_taps(pitch_taps))
     .map_err(anyhow::Error::msg)?;
     // The texture is fitted to the motion it is added to, advance included.
-    let model = match texture_hz {
-        Some(hz) => {
+    let model = match (texture_hz, args.texture_talk.filter(|t| *t > 0.0)) {
+        (Some(hz), Some(talk)) => {
+            let axes = [args.texture_pitch, true, true];
+            let fitted = texture::fit_amplitude(&model, &clips, hz, talk, axes);
+            match &fitted {
+                Some(t) => eprintln!(
+                    "nod: texture {} Hz, {:.2}/{:.2}/{:.2}° (pitch/yaw/roll), {talk} of it kept \
+                     in talk: the training clips' amplitude per axis as their heads'",
+                    t.hz, t.deg[0], t.deg[1], t.deg[2]
+                ),
+                None => eprintln!("nod: no texture: the training clips have no motion to match"),
+            }
+            model.with_texture(fitted)
+        }
+        (Some(hz), None) => {
             let fitted = texture::fit(&model, &clips, hz, args.texture_stillness);
             match &fitted {
                 Some(f) => eprintln!(
@@ -299,9 +344,9 @@ pub fn run(args: &Args) -> Result<()> {
             }
             model.with_texture(fitted.map(|f| f.texture))
         }
-        None => model,
+        (None, _) => model,
     };
-    // After the texture, as `examples/beat_search` chose them.
+    // After the texture, as the former `beat_search`, since removed, chose them.
     let model = model.with_accent(accent).map_err(anyhow::Error::msg)?;
     model.save(&args.output)?;
     eprintln!(

@@ -11,6 +11,7 @@ pub mod hmm_rows;
 pub mod kinematics;
 pub mod metrics;
 pub mod neck_rows;
+pub mod nested;
 pub mod onsets;
 pub mod report;
 pub mod two_sample;
@@ -68,6 +69,9 @@ pub struct EvalConfig {
     /// The accents of the `linear-accent` row, added to the last tapped row
     /// ([`crate::model::accent`]); `None`, or no taps: no such row.
     pub accent: Option<crate::model::accent::AccentConfig>,
+    /// The `nested` row ([`nested`]): per fold, a recipe chosen on this many inner folds of its
+    /// training sources; `None`: no such row.
+    pub nested: Option<usize>,
 }
 
 impl EvalConfig {
@@ -88,6 +92,7 @@ impl EvalConfig {
                 crate::model::taps::DEFAULT_ADVANCE_MS,
             )),
             accent: Some(crate::model::accent::AccentConfig::DEFAULT),
+            nested: None,
         }
     }
 
@@ -135,6 +140,8 @@ pub struct Report {
     pub truth: Vec<(String, Vec<Angles>, Vec<bool>)>,
     /// Class recognition of the HMM rows per scheme, summed over test clips (when trained).
     pub recognition: Vec<(crate::labels::Scheme, crate::hmm::corpus::Recognition)>,
+    /// The `nested` row's choice per fold: the fold's held-out clips and the choice.
+    pub nested: Vec<(Vec<String>, nested::Choice)>,
 }
 
 /// Why an evaluation cannot run.
@@ -346,6 +353,7 @@ pub fn evaluate(
         names.extend(["bp-paper", "linear"]);
         if prosody {
             names.extend(neck_rows::names(cfg));
+            names.extend(cfg.nested.map(|_| "nested"));
         }
         // The paper's HMM systems model its own audio features.
         if !prosody {
@@ -380,6 +388,7 @@ pub fn evaluate(
     let mut real_windows = Vec::new();
     let with_hmm = needs_training && !prosody;
     let mut recognition = vec![crate::hmm::corpus::Recognition::default(); hmm_rows::SCHEMES.len()];
+    let mut chosen = Vec::new();
     for (f, (train_clips, test_clips)) in folds.iter().enumerate() {
         progress(&format!(
             "fold {}/{}: {} training clips, {} test clips",
@@ -417,10 +426,21 @@ pub fn evaluate(
         } else {
             (None, None)
         };
-        let neck_models = match &linear {
+        let mut neck_models = match &linear {
             Some(m) if prosody => neck_rows::models(m, cfg, train_clips, f + 1)?,
             _ => vec![],
         };
+        if let (Some(k), Some(m), true) = (cfg.nested, &linear, prosody) {
+            let choice = nested::choose(train_clips, cfg, k, f + 1)?;
+            progress(&format!(
+                "fold {}: nested choice {}",
+                f + 1,
+                choice.recipe.name()
+            ));
+            neck_models.push(("nested", choice.recipe.build(m, train_clips, cfg, f + 1)?));
+            let held_out = test_clips.iter().map(|c| c.name.clone()).collect();
+            chosen.push((held_out, choice));
+        }
         let hmm_fold = with_hmm.then(|| hmm_rows::train_fold(train_clips, cfg.seed, progress));
         for clip in test_clips {
             let reference = Reference::new(
@@ -529,6 +549,7 @@ pub fn evaluate(
         } else {
             vec![]
         },
+        nested: chosen,
     })
 }
 

@@ -62,7 +62,7 @@ pub struct AccentConfig {
 
 impl AccentConfig {
     /// The bundled file model's accents (`nod train --accents`): chosen by
-    /// `examples/beat_search` on half of the corpus's speakers (README "Accents").
+    /// the former `beat_search`, since removed, on half of the corpus's speakers (README "Accents").
     pub const DEFAULT: Self = Self {
         threshold: 0.3,
         hold_ms: 160,

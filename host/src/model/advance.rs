@@ -2,7 +2,7 @@
 //!
 //! The readout's inputs are averages over 80 ms to 1 s of the voice, and the neck is a low-pass,
 //! so the predicted nod arrives after the stressed word; people nod around it, often just
-//! before. Measured under leave-one-speaker-out (`examples/advance_search`), the predicted
+//! before. Measured under leave-one-speaker-out (the former `advance_search`, since removed), the predicted
 //! pitch correlates best with the real one when it is played 400–500 ms earlier; turns and
 //! tilts do not gain from it (advancing every axis loses the sync gain), so only the pitch is
 //! moved.
@@ -16,7 +16,7 @@ use crate::corpus::Angles;
 /// Milliseconds per model frame.
 pub const FRAME_MS: u32 = 10;
 /// The advance of `nod eval`'s `linear-advance` row (the advance alone), milliseconds:
-/// chosen by `examples/advance_search` on half of the corpus's speakers (README "The pitch
+/// chosen by the former `advance_search`, since removed, on half of the corpus's speakers (README "The pitch
 /// advance").
 pub const DEFAULT_MS: u32 = 500;
 /// The largest advance a model file may hold, milliseconds.

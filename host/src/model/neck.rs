@@ -74,15 +74,22 @@ pub struct NeckConfig {
     /// checksums therefore still hold.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub texture: Option<TextureConfig>,
+    /// Share of the readout's motion kept per axis (pitch, yaw, roll), 0..=2; absent: all of it
+    /// (files made before it). The voice leads the nods far better than the turns and tilts,
+    /// and one readout driving three joints moves them in lockstep, so the nested selection may
+    /// give yaw and roll less of it and more texture (README "Axes like a person's").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub readout: Option<[f32; 3]>,
 }
 
 impl NeckConfig {
-    /// nod's default neck, chosen with `cargo run --release --example model_search` on half
+    /// nod's default neck, chosen with the former `model_search`, since removed, on half
     /// of the corpus's speakers (README "The default model").
     pub const DEFAULT: Self = Self {
         natural_hz: 3.0,
         pause_gain: 0.2,
         texture: None,
+        readout: None,
     };
 
     /// Why the settings cannot be used, if they cannot.
@@ -100,6 +107,14 @@ impl NeckConfig {
                 "neck.pause_gain = {} is outside 0..=1",
                 self.pause_gain
             ));
+        }
+        if let Some(r) = self
+            .readout
+            .iter()
+            .flatten()
+            .find(|r| !(0.0..=2.0).contains(*r))
+        {
+            return Err(format!("neck.readout has {r}, outside 0..=2"));
         }
         self.texture.as_ref().map_or(Ok(()), TextureConfig::check)
     }
@@ -136,11 +151,11 @@ impl Neck {
     pub fn step(&mut self, target: Angles, features: &[f32; FEATURE_DIM]) -> Angles {
         let speech = features[GATE_FEATURE].clamp(0.0, 1.0);
         let gain = self.config.pause_gain + (1.0 - self.config.pause_gain) * speech;
-        let texture = self.texture.as_mut().map_or([0.0; 3], |t| t.step());
-        let quiet = (1.0 - features[TEXTURE_GATE_FEATURE].clamp(0.0, 1.0))
-            * features[TEXTURE_TALK_FEATURE].clamp(0.0, 1.0);
+        let (texture, weight) =
+            (self.texture.as_mut()).map_or(([0.0; 3], 0.0), |t| (t.step(), t.weight(features)));
+        let readout = self.config.readout.unwrap_or([1.0; 3]);
         let goal: Angles = std::array::from_fn(|k| {
-            self.rest[k] + gain * (target[k] - self.rest[k]) + quiet * texture[k]
+            self.rest[k] + gain * readout[k] * (target[k] - self.rest[k]) + weight * texture[k]
         });
         let Some(p) = self.position.as_mut() else {
             self.position = Some(goal);
@@ -187,6 +202,7 @@ mod tests {
         let texture = TextureConfig {
             hz: 0.5,
             deg: [2.0, 1.0, 0.5],
+            talk: 0.0,
         };
         let with = NeckConfig {
             texture: Some(texture),
@@ -226,6 +242,75 @@ mod tests {
             path.windows(2).all(|w| w[0] == w[1]),
             "still in a long silence"
         );
+    }
+
+    /// Standard deviation of each axis of `x`.
+    fn axis_sd(x: &[Angles]) -> [f64; 3] {
+        std::array::from_fn(|k| {
+            let n = x.len() as f64;
+            let m = x.iter().map(|a| f64::from(a[k])).sum::<f64>() / n;
+            (x.iter().map(|a| (f64::from(a[k]) - m).powi(2)).sum::<f64>() / n).sqrt()
+        })
+    }
+
+    #[test]
+    fn a_texture_kept_in_talk_moves_the_head_while_talking_too() {
+        let texture = TextureConfig {
+            hz: 0.5,
+            deg: [2.0, 1.0, 0.5],
+            talk: 1.0,
+        };
+        let with = NeckConfig {
+            texture: Some(texture),
+            ..NeckConfig::DEFAULT
+        };
+        let mut neck = Neck::new(with, [0.0; 3]);
+        let talking: Vec<Angles> = (0..60_000)
+            .map(|_| neck.step([0.0; 3], &speaking(true)))
+            .collect();
+        let sd = axis_sd(&talking);
+        for (k, (got, want)) in sd.iter().zip(texture.deg).enumerate() {
+            let want = f64::from(want);
+            assert!((got - want).abs() < 0.2 * want, "axis {k}: sd {got}");
+        }
+        // Half of it kept: half the deviation while talking, all of it in a pause.
+        let half = NeckConfig {
+            texture: Some(TextureConfig {
+                talk: 0.5,
+                ..texture
+            }),
+            ..NeckConfig::DEFAULT
+        };
+        let mut neck = Neck::new(half, [0.0; 3]);
+        let talking: Vec<Angles> = (0..60_000)
+            .map(|_| neck.step([0.0; 3], &speaking(true)))
+            .collect();
+        let got = axis_sd(&talking);
+        for k in 0..3 {
+            assert!(
+                (got[k] / sd[k] - 0.5).abs() < 0.02,
+                "axis {k}: {}",
+                got[k] / sd[k]
+            );
+        }
+    }
+
+    #[test]
+    fn the_readout_share_scales_each_axis_motion_about_the_rest_pose() {
+        let shared = NeckConfig {
+            readout: Some([1.0, 0.5, 0.0]),
+            ..NeckConfig::DEFAULT
+        };
+        let rest = [1.0, 2.0, 3.0];
+        let mut neck = Neck::new(shared, rest);
+        let mut last = [0.0; 3];
+        for _ in 0..500 {
+            last = neck.step([5.0, 6.0, 7.0], &speaking(true));
+        }
+        let want = [5.0, 4.0, 3.0];
+        for k in 0..3 {
+            assert!((last[k] - want[k]).abs() < 1e-3, "axis {k}: {last:?}");
+        }
     }
 
     #[test]
@@ -294,6 +379,14 @@ mod tests {
                 natural_hz,
                 pause_gain,
                 texture: None,
+                readout: None,
+            };
+            assert!(c.check().is_err(), "{c:?}");
+        }
+        for readout in [[1.0, -0.1, 1.0], [1.0, 1.0, 2.5], [f32::NAN, 1.0, 1.0]] {
+            let c = NeckConfig {
+                readout: Some(readout),
+                ..NeckConfig::DEFAULT
             };
             assert!(c.check().is_err(), "{c:?}");
         }

@@ -3,7 +3,7 @@
 //! The readout maps one frame's features to the head. For pitch that is too little: people
 //! nod on the stressed word and just before it, so the nod at time t is told by the voice of
 //! the next half second as much as by the voice up to t. Measured under leave-one-speaker-out
-//! (`examples/tap_search`), a pitch readout over the features at several frame offsets (a
+//! (the former `tap_search`, since removed), a pitch readout over the features at several frame offsets (a
 //! linear filter over the feature sequence, taps after 0 looking ahead) follows a new voice's
 //! pitch better than the frame's readout played ahead ([`super::advance`]) does; yaw and roll
 //! are left to the frame's readout (their lookahead did not transfer between speakers).
@@ -22,7 +22,7 @@ use crate::features::FEATURE_DIM;
 use nalgebra::{DMatrix, DVector};
 
 /// The taps of `nod eval`'s `linear-taps` rows and the bundled file model, frames of 10 ms:
-/// chosen by `examples/tap_search` on half of the corpus's speakers (README "The tapped pitch
+/// chosen by the former `tap_search`, since removed, on half of the corpus's speakers (README "The tapped pitch
 /// readout").
 pub const DEFAULT_FRAMES: [i32; 5] = [-25, 0, 25, 50, 75];
 /// The pitch advance that goes with [`DEFAULT_FRAMES`] (after the neck), milliseconds: chosen

@@ -15,9 +15,12 @@
 //! seed, so the same audio gives the same motion in files, live and tests.
 
 use super::Model;
-use super::neck::{DT_S, NeckConfig, critically_damped_step};
+use super::neck::{
+    DT_S, NeckConfig, TEXTURE_GATE_FEATURE, TEXTURE_TALK_FEATURE, critically_damped_step,
+};
 use crate::corpus::{Angles, Clip};
 use crate::eval::metrics::{speech_frames, stillness_ratio};
+use crate::features::FEATURE_DIM;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 
@@ -28,18 +31,18 @@ pub const HZ_RANGE: std::ops::RangeInclusive<f32> = 0.05..=5.0;
 /// Largest standard deviation a model file may ask for, degrees.
 pub const MAX_DEG: f32 = 30.0;
 /// The corner frequency `nod eval`'s `linear-texture` row uses, Hz, chosen by
-/// `examples/texture_search` (README "The pause texture").
+/// the former `texture_search`, since removed (README "The pause texture").
 pub const DEFAULT_HZ: f32 = 1.0;
 /// The stillness [`fit`] aims the bundled models' textures at, as a share of the training
 /// heads' stillness ratio: on a new voice the fitted texture overshoots the real stillness
-/// (1.0 gave 0.98 against the real 0.95 on the tuning half of `examples/tap_search`), and
+/// (1.0 gave 0.98 against the real 0.95 on the tuning half of the former `tap_search`, since removed), and
 /// every degree of motion that follows nothing dilutes what follows the voice; 0.8 is the
 /// weakest share tried whose tuning-half stillness is within 25 % of the real (README "The
 /// pause texture").
 pub const DEFAULT_OF_REAL: f64 = 0.8;
 /// The axis [`fit`] leaves still: the pitch is the readout's best-following axis (its nods), and
 /// random pitch in the gaps of talk cost it correlation with the real pitch on the tuning half
-/// of `examples/beat_search` (README "The pause texture"); turns and tilts carry the texture.
+/// of the former `beat_search`, since removed (README "The pause texture"); turns and tilts carry the texture.
 const PITCH: usize = 0;
 /// Largest amplitude [`fit`] tries, in units of the training motion's standard deviation.
 pub const MAX_SHARE: f32 = 2.0;
@@ -52,6 +55,15 @@ pub struct TextureConfig {
     pub hz: f32,
     /// Standard deviation per axis (pitch, yaw, roll), degrees.
     pub deg: [f32; 3],
+    /// Share of the texture kept while talking, 0..=1: 0 fills the pauses only (files made
+    /// before the share existed, whose checksums therefore still hold), 1 moves the head by it
+    /// throughout talk as well ([`TextureConfig::weight`]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub talk: f32,
+}
+
+fn is_zero(v: &f32) -> bool {
+    *v == 0.0
 }
 
 impl TextureConfig {
@@ -70,7 +82,22 @@ impl TextureConfig {
                 "neck.texture.deg has {d}, outside 0..={MAX_DEG} degrees"
             ));
         }
+        if !(0.0..=1.0).contains(&self.talk) {
+            return Err(format!(
+                "neck.texture.talk = {} is outside 0..=1",
+                self.talk
+            ));
+        }
         Ok(())
+    }
+
+    /// How much of the texture a frame gets: `s₁₀₀₀ · (1 − (1 − talk) · s₈₀)`, the speech
+    /// activity averaged over 1 s and 80 ms. With `talk` 0 it lives in the gaps of talk; with
+    /// `talk` 1 throughout talk; either way it dies out over a long silence.
+    pub fn weight(&self, features: &[f32; FEATURE_DIM]) -> f32 {
+        let recent = features[TEXTURE_GATE_FEATURE].clamp(0.0, 1.0);
+        let talk = features[TEXTURE_TALK_FEATURE].clamp(0.0, 1.0);
+        talk * (1.0 - (1.0 - self.talk) * recent)
     }
 }
 
@@ -100,6 +127,12 @@ impl Texture {
             velocity: [0.0; 3],
             unit: (4.0 / (w * DT_S)).sqrt(),
         }
+    }
+
+    /// The share of [`Texture::step`]'s offset a frame with `features` gets
+    /// ([`TextureConfig::weight`]).
+    pub fn weight(&self, features: &[f32; FEATURE_DIM]) -> f32 {
+        self.config.weight(features)
     }
 
     /// The next frame's offset, degrees.
@@ -142,6 +175,7 @@ pub fn fit(model: &Model, clips: &[&Clip], hz: f32, of_real: f64) -> Option<Fitt
                 PITCH => 0.0,
                 _ => (share * std[k]).min(MAX_DEG),
             }),
+            talk: 0.0,
         };
         let cfg = NeckConfig {
             texture: (share > 0.0).then_some(texture),
@@ -176,6 +210,89 @@ pub fn fit(model: &Model, clips: &[&Clip], hz: f32, of_real: f64) -> Option<Fitt
         }
     }
     at(0.5 * (lo + hi))
+}
+
+/// A texture at `hz` kept `talk` of itself while talking ([`TextureConfig::talk`]), on the axes
+/// `axes` says, each axis's deviation fitted so that `model` moves on its training `clips` as
+/// much as the real heads there: the geometric mean over clips of its standard deviation over
+/// theirs is 1 (`nod eval`'s amplitude ratio, per axis), with at most [`MAX_SHARE`] times the
+/// training motion's deviation. An axis the readout already moves enough gets none; `None` when
+/// the model has no neck or no clip has motion to measure.
+pub fn fit_amplitude(
+    model: &Model,
+    clips: &[&Clip],
+    hz: f32,
+    talk: f32,
+    axes: [bool; 3],
+) -> Option<TextureConfig> {
+    let neck = model.neck?;
+    let raw: Vec<Vec<Angles>> = clips.iter().map(|c| model.predict(&c.features)).collect();
+    let real: Vec<[f64; 3]> = clips
+        .iter()
+        .map(|c| axis_std(&c.angles, &c.valid))
+        .collect();
+    let ratios = |deg: [f32; 3]| -> Option<[f64; 3]> {
+        let texture = TextureConfig { hz, deg, talk };
+        let cfg = NeckConfig {
+            texture: Some(texture),
+            ..neck
+        };
+        let mut logs = [0.0f64; 3];
+        let mut n = 0usize;
+        for ((c, r), real) in clips.iter().zip(&raw).zip(&real) {
+            if real.iter().any(|s| *s <= 1e-6) {
+                continue;
+            }
+            let sd = axis_std(&model.smooth(r, &c.features, Some(cfg)), &c.valid);
+            for k in 0..3 {
+                logs[k] += (sd[k].max(1e-9) / real[k]).ln();
+            }
+            n += 1;
+        }
+        (n > 0).then(|| logs.map(|l| (l / n as f64).exp()))
+    };
+    let std = &model.normalisation.output_std;
+    let most: [f32; 3] = std::array::from_fn(|k| (MAX_SHARE * std[k]).min(MAX_DEG));
+    let none = ratios([0.0; 3])?;
+    let full = ratios(most)?;
+    let (mut lo, mut hi) = ([0.0f32; 3], most);
+    for _ in 0..20 {
+        let mid: [f32; 3] = std::array::from_fn(|k| 0.5 * (lo[k] + hi[k]));
+        let r = ratios(mid)?;
+        for k in 0..3 {
+            if r[k] < 1.0 {
+                lo[k] = mid[k];
+            } else {
+                hi[k] = mid[k];
+            }
+        }
+    }
+    let deg = std::array::from_fn(|k| match () {
+        _ if !axes[k] || none[k] >= 1.0 => 0.0,
+        _ if full[k] <= 1.0 => most[k],
+        _ => 0.5 * (lo[k] + hi[k]),
+    });
+    Some(TextureConfig { hz, deg, talk })
+}
+
+/// Standard deviation per axis over the valid frames, degrees.
+fn axis_std(x: &[Angles], valid: &[bool]) -> [f64; 3] {
+    let kept: Vec<&Angles> = x
+        .iter()
+        .zip(valid)
+        .filter(|(_, v)| **v)
+        .map(|(a, _)| a)
+        .collect();
+    let n = kept.len().max(1) as f64;
+    std::array::from_fn(|k| {
+        let m = kept.iter().map(|a| f64::from(a[k])).sum::<f64>() / n;
+        (kept
+            .iter()
+            .map(|a| (f64::from(a[k]) - m).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
+    })
 }
 
 fn mean_ratio<'a>(tracks: impl Iterator<Item = &'a [Angles]>, speech: &[Vec<bool>]) -> Option<f64> {
@@ -274,6 +391,44 @@ mod tests {
         assert_eq!(fit(&m.with_neck(None), &refs, 1.0, 1.0), None);
     }
 
+    #[test]
+    fn the_amplitude_fit_moves_each_chosen_axis_as_much_as_the_real_heads() {
+        // Heads that sway at 0.7 Hz on every axis whether or not their speaker talks, which a
+        // readout of noise cannot follow.
+        let sway = |t: f32, _| -> Angles {
+            let a = (std::f32::consts::TAU * 0.7 * t).sin();
+            let b = (std::f32::consts::TAU * 0.45 * t).cos();
+            [3.0 * a, 2.0 * b, a - b]
+        };
+        let clips = [clip(5, sway), clip(6, sway)];
+        let refs: Vec<&Clip> = clips.iter().collect();
+        let m = model(&refs);
+        let t = fit_amplitude(&m, &refs, 0.7, 1.0, [false, true, true]).expect("a texture");
+        assert_eq!((t.hz, t.talk, t.deg[0]), (0.7, 1.0, 0.0), "{t:?}");
+        assert!(t.deg[1] > 0.5 && t.deg[2] > 0.5, "{t:?}");
+        let textured = m.clone().with_texture(Some(t));
+        let ratio = |m: &Model, k: usize| -> f64 {
+            let logs: f64 = (refs.iter())
+                .map(|c| {
+                    let sd = axis_std(&m.predict_smoothed(&c.features), &c.valid)[k];
+                    (sd / axis_std(&c.angles, &c.valid)[k]).ln()
+                })
+                .sum();
+            (logs / refs.len() as f64).exp()
+        };
+        for k in 1..3 {
+            let got = ratio(&textured, k);
+            assert!((got - 1.0).abs() < 0.01, "axis {k}: {got}");
+            assert!(ratio(&m, k) < 0.8, "axis {k} needed it");
+        }
+        assert_eq!(ratio(&textured, 0), ratio(&m, 0), "pitch untouched");
+        // No neck, no texture.
+        assert_eq!(
+            fit_amplitude(&m.with_neck(None), &refs, 0.7, 1.0, [true; 3]),
+            None
+        );
+    }
+
     fn run(config: TextureConfig, n: usize) -> Vec<Angles> {
         let mut t = Texture::new(config);
         (0..n).map(|_| t.step()).collect()
@@ -283,7 +438,7 @@ mod tests {
     fn its_deviation_and_spectrum_are_the_ones_asked_for() {
         let deg = [1.0, 2.0, 0.5];
         for hz in [0.25, 0.5, 1.0] {
-            let path = run(TextureConfig { hz, deg }, 200_000);
+            let path = run(TextureConfig { hz, deg, talk: 0.0 }, 200_000);
             for k in 0..3 {
                 let x: Vec<f64> = path.iter().map(|a| f64::from(a[k])).collect();
                 let m = x.iter().sum::<f64>() / x.len() as f64;
@@ -306,6 +461,7 @@ mod tests {
         let c = TextureConfig {
             hz: 0.5,
             deg: [1.0; 3],
+            talk: 0.0,
         };
         assert_eq!(run(c, 500), run(c, 500));
     }
@@ -315,6 +471,7 @@ mod tests {
         let ok = TextureConfig {
             hz: DEFAULT_HZ,
             deg: [1.0; 3],
+            talk: 0.0,
         };
         assert!(ok.check().is_ok());
         for bad in [
@@ -329,6 +486,8 @@ mod tests {
                 deg: [1.0, f32::INFINITY, 1.0],
                 ..ok
             },
+            TextureConfig { talk: 1.5, ..ok },
+            TextureConfig { talk: -0.1, ..ok },
         ] {
             assert!(bad.check().is_err(), "{bad:?}");
         }

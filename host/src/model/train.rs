@@ -33,15 +33,15 @@ pub enum Mode {
     Ridge,
 }
 
-/// The default ridge penalty, chosen with the default neck by `cargo run --release --example
-/// model_search` on half of the corpus's speakers (README "The default model"). It was 0.05,
+/// The default ridge penalty, chosen with the default neck by the former
+/// `model_search`, since removed, on half of the corpus's speakers (README "The default model"). It was 0.05,
 /// chosen on leave-one-clip-out, before the corpus had 34 speakers.
 pub const RIDGE_LAMBDA: f64 = 1.0;
 
 /// The blend front end's readout ([`FrontEnd::Blend`]): this share from the prosody bank's
 /// features (penalty [`TrainConfig::ridge_lambda`]), the rest from the frame's spectrum
-/// (penalty [`BLEND_SPECTRUM_LAMBDA`]). Chosen with `cargo run --release --example
-/// blend_search` on the even half of the corpus's speakers (README "The default model").
+/// (penalty [`BLEND_SPECTRUM_LAMBDA`]). Chosen with the former
+/// `blend_search`, since removed, on the even half of the corpus's speakers (README "The default model").
 pub const BLEND_BANK_WEIGHT: f64 = 0.3;
 /// Ridge penalty of the blend's spectral readout.
 pub const BLEND_SPECTRUM_LAMBDA: f64 = 10.0;

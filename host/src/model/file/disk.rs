@@ -401,6 +401,7 @@ mod tests {
         let texture = TextureConfig {
             hz: 1.0,
             deg: [2.0, 1.5, 1.0],
+            talk: 0.0,
         };
         let textured = m.clone().with_texture(Some(texture));
         textured.save(&path).expect("save");
