@@ -563,7 +563,7 @@ fn leave_one_source_out_needs_the_group_column_and_folds_by_it() {
         .lines()
         .find(|l| l.starts_with("ship: nod train --corpus "));
     assert!(
-        ship.is_some_and(|l| l.contains("--features prosody --linear --all-clips")),
+        ship.is_some_and(|l| l.contains("--features prosody --linear")),
         "{table}"
     );
 }

@@ -6,6 +6,7 @@
 
 pub mod capture;
 pub mod clock;
+mod feed;
 pub mod incoming;
 pub mod playback;
 mod resample;

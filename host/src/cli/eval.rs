@@ -73,7 +73,8 @@ pub struct Args {
     inner_folds: usize,
 }
 
-/// The `nested` row's choice per fold, then the same choice on every clip: what to ship.
+/// The `nested` row's choice per fold, then the same choice on the clips `nod train` trains on
+/// (the manifest's training clips): what to ship.
 fn ship(
     corpus: &corpus::Corpus,
     cfg: &EvalConfig,
@@ -89,11 +90,18 @@ fn ship(
         );
     }
     let k = cfg.nested.unwrap_or(args.inner_folds);
-    eprintln!("nod: choosing on every clip ({k} inner folds of sources) …");
-    let clips: Vec<&corpus::Clip> = corpus.clips.iter().collect();
+    // The clips `nod train` trains on: the manifest's training clips.
+    let clips: Vec<&corpus::Clip> = (corpus.clips.iter())
+        .filter(|c| c.split != corpus::Split::Test)
+        .collect();
+    eprintln!(
+        "nod: choosing on the {} training clips ({k} inner folds of sources) …",
+        clips.len()
+    );
     let choice = nod::eval::nested::choose(&clips, cfg, k, 0)?;
     println!(
-        "\nnested: recipe per candidate, loss on inner folds of every clip (lower: closer to the real motion)"
+        "\nnested: recipe per candidate, loss on inner folds of the training clips (lower: \
+         closer to the real motion)"
     );
     for (r, loss) in &choice.losses {
         let mark = if *r == choice.recipe {
@@ -104,7 +112,7 @@ fn ship(
         println!("  {loss:.4}  {}{mark}", r.name());
     }
     println!(
-        "ship: nod train --corpus {} --features {} --linear --all-clips {}",
+        "ship: nod train --corpus {} --features {} --linear {}",
         args.corpus.display(),
         clap::ValueEnum::to_possible_value(&args.features)
             .map_or_else(String::new, |v| v.get_name().to_string()),

@@ -6,8 +6,8 @@
 //! [`Recipe`] out of [`grid`] on *inner* folds made of the outer fold's training clips only —
 //! leave-one-source-out among the training sources, or `--inner-folds K` groups of them — and
 //! scores the chosen recipe, rebuilt on all of the fold's training clips, on its held-out clips:
-//! the `nested` row. The same choice on every clip of the corpus is the recipe to ship
-//! ([`choose`] with every clip; `nod eval --nested` prints it as `nod train` flags).
+//! the `nested` row. The same choice on the clips the bundled models train on is the recipe to
+//! ship ([`choose`] on them; `nod eval --nested` prints it as `nod train` flags).
 //!
 //! The choice minimises [`loss`], the mean miss of the motion against the real motion on the
 //! inner held-out clips: each term is 0 for the real motion itself, so the recipe closest to a
@@ -45,13 +45,16 @@ pub enum Texture {
     AllThroughout,
 }
 
-/// The recipes the selection chooses among: pitch advance 0 or 150 ms × yaw/roll readout share
-/// 1, ½ or 0 × the four textures (less readout on the turns without texture there in talk only
-/// makes the head stiffer: no texture at ½, none or the pause texture at 0, are left out), and
-/// the bundled file model's recipe (taps, advance, pause texture, accents).
-pub fn grid() -> Vec<Recipe> {
+/// The recipes the selection chooses among: pitch advance 0, 150 or 500 ms (the last two for
+/// files only) × yaw/roll readout share 1, ½ or 0 × the four textures (less readout on the
+/// turns without texture there in talk only makes the head stiffer: no texture at ½, none or
+/// the pause texture at 0, are left out), and for files the bundled file model's recipe (taps,
+/// advance, pause texture, accents). `for_files`: the front end reads ahead, so the recipe may
+/// too; live audio gets no advance, taps or accents.
+pub fn grid(for_files: bool) -> Vec<Recipe> {
     let mut g = Vec::new();
-    for pitch_advance_ms in [0, 150] {
+    let advances: &[u32] = if for_files { &[0, 150, 500] } else { &[0] };
+    for &pitch_advance_ms in advances {
         for turn_readout in [1.0, 0.5, 0.0] {
             for texture in [
                 Texture::None,
@@ -76,12 +79,14 @@ pub fn grid() -> Vec<Recipe> {
             }
         }
     }
-    g.push(Recipe {
-        pitch_advance_ms: taps::DEFAULT_ADVANCE_MS,
-        turn_readout: 1.0,
-        texture: Texture::Pauses,
-        taps_accents: true,
-    });
+    if for_files {
+        g.push(Recipe {
+            pitch_advance_ms: taps::DEFAULT_ADVANCE_MS,
+            turn_readout: 1.0,
+            texture: Texture::Pauses,
+            taps_accents: true,
+        });
+    }
     g
 }
 
@@ -256,7 +261,7 @@ pub fn choose(
     k: usize,
     fold: usize,
 ) -> Result<Choice, EvalError> {
-    let grid = grid();
+    let grid = grid(cfg.features.prosody_lookahead_frames > 0);
     let folds = inner_folds(clips, k)?;
     let mut scores: Vec<Vec<Scores>> = vec![vec![]; grid.len()];
     let mut windows: Vec<Vec<two_sample::ClipWindows>> = vec![vec![]; grid.len()];
@@ -437,8 +442,14 @@ mod tests {
 
     #[test]
     fn the_grid_holds_the_bundled_recipe_and_no_recipe_twice() {
-        let g = grid();
-        assert_eq!(g.len(), 2 * (4 + 3 + 2) + 1);
+        let g = grid(true);
+        assert_eq!(g.len(), 3 * (4 + 3 + 2) + 1);
+        let live = grid(false);
+        assert_eq!(live.len(), 4 + 3 + 2);
+        assert!(
+            live.iter()
+                .all(|r| r.pitch_advance_ms == 0 && !r.taps_accents)
+        );
         assert!(g.iter().any(|r| r.taps_accents));
         for (i, a) in g.iter().enumerate() {
             assert!(g[i + 1..].iter().all(|b| b != a), "{a:?} twice");
