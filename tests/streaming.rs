@@ -233,7 +233,6 @@ fn the_prosody_front_ends_stream_exactly_and_look_ahead_as_documented() {
 #[test]
 fn live_output_follows_the_file_pipeline_through_the_neck() {
     use nod::audio::capture::from_reader;
-    use nod::bus::control::Targets;
     use nod::live::LiveTargets;
     use nod::model::Model;
     let model = Model::from_json(
@@ -242,6 +241,42 @@ fn live_output_follows_the_file_pipeline_through_the_neck() {
     )
     .expect("model");
     assert!(model.neck.is_some(), "the live model has a neck");
+    follows_the_file(&model, |source, predictor| {
+        LiveTargets::new(source, predictor, true).expect("pipeline")
+    });
+    // With its pitch 150 ms ahead: live audio refuses it, a stream held back takes it and plays
+    // what the file would, the last 15 frames holding the last pitch.
+    let ahead = model.with_pitch_advance(150).expect("advance");
+    let predictor = nod::model::Predictor::Network(ahead.clone());
+    let source = from_reader(std::io::Cursor::new(Vec::new()), 16_000);
+    let refused = LiveTargets::new(source, &predictor, true)
+        .err()
+        .map(|e| e.to_string());
+    assert!(
+        refused
+            .as_deref()
+            .is_some_and(|e| e.contains("plays its pitch 150 ms ahead")),
+        "{refused:?}"
+    );
+    follows_the_file(&ahead, |source, predictor| {
+        let mut live = LiveTargets::held(source, predictor, true).expect("held");
+        assert_eq!(live.lag_frames(), 15);
+        live.read_ahead(0.25);
+        live
+    });
+}
+
+/// `model` on the bundled speech through the live pipeline `start` makes, against
+/// `nod predict`'s output, frame for frame.
+fn follows_the_file<'m>(
+    model: &nod::model::Model,
+    start: impl for<'a> Fn(
+        nod::audio::capture::Source,
+        &'a nod::model::Predictor,
+    ) -> nod::live::LiveTargets<'a>,
+) {
+    use nod::audio::capture::from_reader;
+    use nod::bus::control::Targets;
     let pcm: Vec<i16> = hound::WavReader::open(sample_wav())
         .expect("wav")
         .samples::<i16>()
@@ -255,7 +290,7 @@ fn live_output_follows_the_file_pipeline_through_the_neck() {
     let bytes: Vec<u8> = pcm.iter().flat_map(|s| s.to_le_bytes()).collect();
     let source = from_reader(std::io::Cursor::new(bytes), 16_000);
     let predictor = nod::model::Predictor::Network(model.clone());
-    let mut live = LiveTargets::new(source, &predictor, true).expect("pipeline");
+    let mut live = start(source, &predictor);
     let end = audio.len() as f64 / 16_000.0 + 1.0;
     let mut t = 0.0;
     while t < end && live.stats.predictions.len() < want.len() {

@@ -10,7 +10,7 @@ use crate::features::prosody::SpeechGate;
 use crate::features::{FEATURE_DIM, FeatureStream, FrontEnd};
 use crate::hmm::stream::{DEFAULT_LAG_FRAMES, StreamDecoder};
 use crate::model::neck::Neck;
-use crate::model::{Model, Predictor, accent};
+use crate::model::{Model, Predictor, accent, advance};
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
@@ -31,8 +31,10 @@ pub fn smoothing_frames(model: &Predictor) -> usize {
 }
 
 /// The model stage, frame by frame.
+// One per pipeline, never in a collection: its size costs nothing worth a box.
+#[allow(clippy::large_enum_variant)]
 enum Engine<'m> {
-    /// The network, its causal moving average and neck.
+    /// The network, its causal moving average and neck, then its pitch advance.
     Network {
         model: &'m Model,
         hidden: Vec<f32>,
@@ -40,6 +42,7 @@ enum Engine<'m> {
         filled: usize,
         width: usize,
         neck: Option<Neck>,
+        advance: Advance,
     },
     /// A trajectory-HMM system's fixed-lag decoder.
     Hmm(Box<StreamDecoder<'m>>),
@@ -55,6 +58,7 @@ impl<'m> Engine<'m> {
                 filled: 0,
                 width: smoothing_frames(model),
                 neck: m.neck.map(|n| Neck::new(n, m.rest())),
+                advance: Advance::new((m.pitch_advance_ms / advance::FRAME_MS) as usize),
             },
             Predictor::Hmm(h) => Self::Hmm(Box::new(StreamDecoder::new(&h.system, hmm_lag_frames))),
         }
@@ -71,6 +75,7 @@ impl<'m> Engine<'m> {
                 filled,
                 width,
                 neck,
+                advance,
             } => {
                 let y = model.predict_one(features, hidden);
                 history[(index as usize) % *width] = y;
@@ -82,7 +87,7 @@ impl<'m> Engine<'m> {
                     }
                 }
                 let smoothed = sum.map(|s| s / *filled as f32);
-                Some(match neck.as_mut() {
+                advance.push(match neck.as_mut() {
                     Some(neck) => neck.step(smoothed, features),
                     None => smoothed,
                 })
@@ -94,7 +99,7 @@ impl<'m> Engine<'m> {
     /// Frames between a feature frame and the decision on it (0 for a network).
     fn lag_frames(&self) -> usize {
         match self {
-            Self::Network { .. } => 0,
+            Self::Network { advance, .. } => advance.frames,
             Self::Hmm(d) => d.lag_frames(),
         }
     }
@@ -102,9 +107,58 @@ impl<'m> Engine<'m> {
     /// After the input's end, the next frame still undecided (oldest first), if any.
     fn finish(&mut self) -> Option<[f32; 3]> {
         match self {
-            Self::Network { .. } => None,
+            Self::Network { advance, .. } => advance.finish(),
             Self::Hmm(d) => d.finish(),
         }
+    }
+}
+
+/// A network's pitch advance on a stream ([`crate::model::advance`]): frame `i`'s decision
+/// waits for frame `i + frames`, whose pitch it takes; yaw and roll are its own. At the end the
+/// last frames hold the last pitch, as a file's do, so a held stream plays what the file would.
+#[derive(Debug)]
+struct Advance {
+    frames: usize,
+    /// The last `frames + 1` outputs (frame i at i % len).
+    ring: Vec<[f32; 3]>,
+    pushed: u64,
+    /// After the input's end: the next frame to decide.
+    next: Option<u64>,
+}
+
+impl Advance {
+    fn new(frames: usize) -> Self {
+        Self {
+            frames,
+            ring: vec![[0.0; 3]; frames + 1],
+            pushed: 0,
+            next: None,
+        }
+    }
+
+    /// The next frame's output in; the frame decided now, if one is.
+    fn push(&mut self, y: [f32; 3]) -> Option<[f32; 3]> {
+        let len = self.ring.len() as u64;
+        self.ring[(self.pushed % len) as usize] = y;
+        self.pushed += 1;
+        let decided = self.pushed.checked_sub(self.frames as u64 + 1)?;
+        let old = self.ring[(decided % len) as usize];
+        Some([y[0], old[1], old[2]])
+    }
+
+    /// After the input's end, the next frame still undecided, with the last pitch.
+    fn finish(&mut self) -> Option<[f32; 3]> {
+        let len = self.ring.len() as u64;
+        let next = *self
+            .next
+            .get_or_insert(self.pushed.saturating_sub(self.frames as u64));
+        if next >= self.pushed {
+            return None;
+        }
+        self.next = Some(next + 1);
+        let last = self.ring[((self.pushed - 1) % len) as usize];
+        let own = self.ring[(next % len) as usize];
+        Some([last[0], own[1], own[2]])
     }
 }
 
@@ -118,13 +172,12 @@ pub enum LiveError {
     #[error(transparent)]
     Features(#[from] crate::features::FeatureError),
     /// The model reads the voice ahead of each frame: files only.
-    #[error(
-        "the model {what}, for files only: live audio takes a model trained without \
-         --pitch-advance-ms, --pitch-taps and --accents (the bundled live model)"
-    )]
+    #[error("the model {what}, for files only: {without}")]
     FilesOnly {
         /// What the model does, in words.
         what: String,
+        /// What the source takes instead.
+        without: &'static str,
     },
 }
 
@@ -133,25 +186,53 @@ pub enum LiveError {
 /// on the accents it finds ahead ([`crate::model::accent`]) cannot, and is refused rather than
 /// played without them.
 pub fn check_model(model: &Predictor) -> Result<(), LiveError> {
+    refuse(model, false)
+}
+
+/// Whether `model` can run on a stream whose sound is held back before it plays (`nod speak
+/// -`): its pitch advance can, the hold covering it ([`read_ahead_ms`]); taps and accents
+/// cannot.
+pub fn check_held(model: &Predictor) -> Result<(), LiveError> {
+    refuse(model, true)
+}
+
+/// How far ahead of a frame `model` reads the voice beyond its features' lookahead: its pitch
+/// advance, ms (0 for a trajectory-HMM system).
+pub fn read_ahead_ms(model: &Predictor) -> u32 {
+    match model {
+        Predictor::Network(m) => m.pitch_advance_ms,
+        Predictor::Hmm(_) => 0,
+    }
+}
+
+fn refuse(model: &Predictor, held: bool) -> Result<(), LiveError> {
     let Predictor::Network(m) = model else {
         return Ok(());
     };
-    let what = match (&m.pitch_taps, m.pitch_advance_ms) {
+    let advance = m.pitch_advance_ms;
+    let what = match (&m.pitch_taps, &m.accent) {
         (Some(t), _) => format!(
             "reads its pitch through taps at {:?} frames ({} ms ahead of the voice)",
             t.frames,
             t.lookahead_frames() * 10
         ),
-        (None, ms) if ms > 0 => format!("plays its pitch {ms} ms ahead of the voice"),
-        (None, _) => match &m.accent {
-            Some(a) => format!(
-                "places beats on accents it finds up to {} ms ahead of the voice",
-                accent::lookahead_ms(a)
-            ),
-            None => return Ok(()),
-        },
+        (None, Some(a)) => format!(
+            "places beats on accents it finds up to {} ms ahead of the voice",
+            accent::lookahead_ms(a)
+        ),
+        (None, None) if advance > 0 && !held => format!(
+            "plays its pitch {advance} ms ahead of the voice (a stream held back that long can: \
+             `nod speak -`)"
+        ),
+        (None, None) => return Ok(()),
     };
-    Err(LiveError::FilesOnly { what })
+    let without = if held {
+        "a stream takes a model trained without --pitch-taps and --accents"
+    } else {
+        "live audio takes a model trained without --pitch-advance-ms, --pitch-taps and \
+         --accents (the bundled live model)"
+    };
+    Err(LiveError::FilesOnly { what, without })
 }
 
 /// What the live pipeline did, for the summary and the latency figures.
@@ -206,6 +287,18 @@ impl<'m> LiveTargets<'m> {
         Self::with_lag(source, model, keep_predictions, DEFAULT_LAG_FRAMES)
     }
 
+    /// The pipeline over a stream whose sound is held back before it plays ([`check_held`]):
+    /// a network with a pitch advance decides each frame once the advance's frame has come, so
+    /// the stream must be read that much further ahead ([`LiveTargets::read_ahead`]).
+    pub fn held(
+        source: Source,
+        model: &'m Predictor,
+        keep_predictions: bool,
+    ) -> Result<Self, LiveError> {
+        check_held(model)?;
+        Self::unchecked(source, model, keep_predictions, DEFAULT_LAG_FRAMES)
+    }
+
     /// As [`LiveTargets::new`], an HMM deciding each frame `hmm_lag_frames` after it (a
     /// network ignores it: it decides every frame as it arrives).
     pub fn with_lag(
@@ -215,6 +308,15 @@ impl<'m> LiveTargets<'m> {
         hmm_lag_frames: usize,
     ) -> Result<Self, LiveError> {
         check_model(model)?;
+        Self::unchecked(source, model, keep_predictions, hmm_lag_frames)
+    }
+
+    fn unchecked(
+        source: Source,
+        model: &'m Predictor,
+        keep_predictions: bool,
+        hmm_lag_frames: usize,
+    ) -> Result<Self, LiveError> {
         let engine = Engine::new(model, hmm_lag_frames);
         let resampler = if source.rate == crate::audio::MODEL_RATE_HZ {
             None

@@ -52,8 +52,9 @@ pub enum SpokenError {
 
 /// The hold for `model` when `lookahead_ms` is asked for (None: what the model reads ahead).
 pub fn hold_for(model: &Predictor, lookahead_ms: Option<f64>) -> Result<Hold, SpokenError> {
-    let need_s =
-        model.features().lookahead_frames() as f64 / f64::from(crate::features::FRAME_RATE_HZ);
+    let need_s = model.features().lookahead_frames() as f64
+        / f64::from(crate::features::FRAME_RATE_HZ)
+        + f64::from(crate::live::read_ahead_ms(model)) / 1000.0;
     let hold_s = match lookahead_ms {
         Some(ms) if !(0.0..=MAX_LOOKAHEAD_MS).contains(&ms) => {
             return Err(SpokenError::LookaheadRange(ms));
@@ -95,7 +96,7 @@ pub fn start<'m>(
 ) -> Result<Spoken<'m>, SpokenError> {
     let (playback, player) = Playback::start_stream(incoming.spec().rate_hz, device, hold.hold_s)?;
     let (source, ending) = incoming.start(player)?;
-    let mut live = LiveTargets::new(source, model, false)?;
+    let mut live = LiveTargets::held(source, model, false)?;
     live.read_ahead(hold.read_ahead_s);
     // A device that does not call back within a second is the playback clock's to handle.
     playback.wait_running(Duration::from_secs(1));

@@ -355,13 +355,17 @@ impl Head {
 }
 
 /// The model for live speech: `model`, or the bundled live model; refused if it cannot run on
-/// a stream.
-fn live_model(model: Option<&Model>) -> PyResult<Predictor> {
+/// live audio, or (`held`: a stream whose sound is held back, a `Speaker`'s) on such a stream.
+fn live_model(model: Option<&Model>, held: bool) -> PyResult<Predictor> {
     let model = match model {
         Some(m) => m.inner.clone(),
         None => Bundled::Live.model().map(Predictor::Network).map_err(err)?,
     };
-    nod::live::check_model(&model).map_err(err)?;
+    if held {
+        nod::live::check_held(&model).map_err(err)?;
+    } else {
+        nod::live::check_model(&model).map_err(err)?;
+    }
     Ok(model)
 }
 
@@ -398,7 +402,7 @@ impl Listener {
                 "rate must be 8000..=192000 Hz, not {rate}"
             )));
         }
-        let model = live_model(model)?;
+        let model = live_model(model, false)?;
         let (robot, servos) = take_head(py, &head)?;
         let (reader, writer) = std::io::pipe().map_err(err)?;
         let lookahead = model.features().lookahead_frames();

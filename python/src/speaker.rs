@@ -101,7 +101,7 @@ impl Speaker {
                 "lead_ms must be within ±1000 ms, not {lead_ms}"
             )));
         }
-        let model = live_model(model)?;
+        let model = live_model(model, true)?;
         let hold = nod::spoken::hold_for(&model, lookahead_ms)
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
         let (robot, servos) = take_head(py, &head)?;

@@ -112,7 +112,7 @@ pub fn stream_model(args: &Args) -> Result<Predictor> {
         }
     }
     let model = nod::model::load_or(args.model.as_deref(), nod::model::Bundled::Live)?;
-    nod::live::check_model(&model)?;
+    nod::live::check_held(&model)?;
     Ok(model)
 }
 
