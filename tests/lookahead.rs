@@ -125,7 +125,7 @@ fn pitch_taps_and_advance_shape_the_pitch_in_files_and_are_refused_live() {
         &["--method", "hmm-hand4", "--pitch-advance-ms", "300"],
         "--pitch-advance-ms only apply to the network",
     );
-    // The bundled file model has taps and an advance.
+    // The bundled file model plays its pitch ahead.
     let bundled = root().join("assets/model/nod-default.json");
     refused_live(d, &[&ahead, &tapped, &bundled]);
 }

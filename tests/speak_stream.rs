@@ -96,12 +96,26 @@ fn flags_that_do_not_fit_the_speech_are_refused_not_ignored() {
         let (ok, said) = speak_stdin(args, &raw);
         assert_refused(ok, &said, want);
     }
-    // A model that reads the voice ahead (the file model's taps and accents) cannot follow a
-    // stream it has not heard yet.
-    let file_model = support::root().join("assets/model/nod-default.json");
-    let model = file_model.to_str().expect("path");
-    let (ok, said) = speak_stdin(&["-", "--model", model], &raw);
+    // A model that places beats on accents it finds ahead cannot follow a stream it has not
+    // heard yet; one that plays its pitch ahead (the bundled file model) can, held back that
+    // much, and a shorter hold is refused.
+    let dir = tempfile::tempdir().expect("tmp");
+    let accented = dir.path().join("accented.json");
+    let live = nod::model::Model::from_json(
+        include_str!("../assets/model/nod-live.json"),
+        std::path::Path::new("live"),
+    )
+    .expect("the live model");
+    (live.with_accent(Some(nod::model::accent::AccentConfig::DEFAULT)))
+        .expect("accents")
+        .save(&accented)
+        .expect("saved");
+    let (ok, said) = speak_stdin(&["-", "--model", support::s(&accented)], &raw);
     assert_refused(ok, &said, "for files only");
+    let file_model = support::root().join("assets/model/nod-default.json");
+    let model = support::s(&file_model);
+    let (ok, said) = speak_stdin(&["-", "--model", model, "--lookahead-ms", "100"], &raw);
+    assert_refused(ok, &said, "ms of the voice ahead of each frame");
 }
 
 #[test]

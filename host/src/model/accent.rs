@@ -266,8 +266,9 @@ mod tests {
         use crate::model::Model;
         use crate::model::envelope::{CHECKSUM_KEY, content_checksum};
         use std::path::Path;
-        let bundled = crate::model::Bundled::Default.model().expect("bundled");
-        assert_eq!(bundled.accent, Some(AccentConfig::DEFAULT));
+        let bundled = (crate::model::Bundled::Default.model().expect("bundled"))
+            .with_accent(Some(AccentConfig::DEFAULT))
+            .expect("accents");
         let dir = tempfile::tempdir().expect("tmp");
         let path = dir.path().join("m.json");
         bundled.save(&path).expect("save");

@@ -350,36 +350,30 @@ mod tests {
             serde_json::from_str(include_str!("../../../../assets/model/nod-default.json"))
                 .expect("json");
         let m = Model::from_json(&default.to_string(), Path::new("d.json")).expect("loads");
-        // The bundled models: the default neck with a 1 Hz pause texture on yaw and roll; the
-        // file model reads its pitch through taps, plays it ahead and gives accents their
-        // beats, the live one can do none of it.
-        let taps = crate::model::taps::DEFAULT_FRAMES.to_vec();
-        let accent = Some(AccentConfig::DEFAULT);
-        for (bundled, advance_ms, frames, accent) in [
-            (
-                &m,
-                crate::model::taps::DEFAULT_ADVANCE_MS,
-                Some(taps),
-                accent,
-            ),
-            (&Bundled::Live.model().expect("live"), 0, None, None),
+        // The bundled models, as `nod eval --nested` chose them (README "Chosen without
+        // peeking"): the default neck with a 1 Hz texture kept in talk and none of the readout
+        // on the turns (files: the pitch played 150 ms ahead, a still texture pitch) or half of
+        // it (live: no advance, the texture on every axis); neither has taps or accents.
+        for (bundled, advance_ms, turns, pitch_texture) in [
+            (&m, 150, 0.0, false),
+            (&Bundled::Live.model().expect("live"), 0, 0.5, true),
         ] {
             let neck = bundled.neck.expect("a neck");
+            let texture = neck.texture.expect("a texture");
             assert_eq!(
-                (neck.natural_hz, neck.pause_gain, neck.texture.map(|t| t.hz)),
+                (neck.natural_hz, neck.pause_gain, texture.hz, texture.talk),
                 (
                     NeckConfig::DEFAULT.natural_hz,
                     NeckConfig::DEFAULT.pause_gain,
-                    Some(1.0)
+                    1.0,
+                    1.0
                 )
             );
+            assert_eq!(neck.readout, Some([1.0, turns, turns]));
             assert_eq!(bundled.pitch_advance_ms, advance_ms);
-            assert_eq!(
-                bundled.pitch_taps.as_ref().map(|t| t.frames.clone()),
-                frames
-            );
-            assert_eq!(bundled.accent, accent);
-            assert_eq!(neck.texture.map(|t| t.deg[0]), Some(0.0), "a still pitch");
+            assert!(bundled.pitch_taps.is_none() && bundled.accent.is_none());
+            assert_eq!(texture.deg[0] > 0.0, pitch_texture, "{texture:?}");
+            assert!(texture.deg[1] > 0.0 && texture.deg[2] > 0.0, "{texture:?}");
         }
         let dir = tempfile::tempdir().expect("tmp");
         let path = dir.path().join("again.json");
