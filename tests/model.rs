@@ -497,12 +497,15 @@ fn leave_one_source_out_needs_the_group_column_and_folds_by_it() {
     synthetic_corpus(dir.path(), true); // a manifest without `group`
     let err = run_err(&["eval", "--corpus", s(dir.path()), "--by-source"]);
     assert!(err.contains("needs a `group` column"), "{err}");
-    std::fs::write(
-        dir.path().join("MANIFEST.tsv"),
-        "clip\tspeaker\tsplit\tgroup\nplain\ta\ttrain\tone\nquiet\tb\ttrain\tone\n\
-         reversed\tc\ttest\ttwo\n",
-    )
-    .expect("manifest");
+    // The three clips' sources (plain and quiet train, reversed test).
+    let sources = |[a, b, c]: [&str; 3]| {
+        let rows = format!(
+            "clip\tspeaker\tsplit\tgroup\nplain\ta\ttrain\t{a}\nquiet\tb\ttrain\t{b}\n\
+             reversed\tc\ttest\t{c}\n"
+        );
+        std::fs::write(dir.path().join("MANIFEST.tsv"), rows).expect("manifest");
+    };
+    sources(["one", "one", "two"]);
     let table = run_ok(&[
         "eval",
         "--corpus",
@@ -537,12 +540,16 @@ fn leave_one_source_out_needs_the_group_column_and_folds_by_it() {
     );
     let err = call(nested(&["--nested", "--features", "prosody"]), false);
     assert!(err.contains("at least 2 sources"), "{err}");
-    std::fs::write(
-        dir.path().join("MANIFEST.tsv"),
-        "clip\tspeaker\tsplit\tgroup\nplain\ta\ttrain\tone\nquiet\tb\ttrain\tthree\n\
-         reversed\tc\ttest\ttwo\n",
-    )
-    .expect("manifest");
+    let args = [
+        "--nested",
+        "--features",
+        "prosody",
+        "--max-lookahead-ms",
+        "50",
+    ];
+    let err = call(nested(&args), false);
+    assert!(err.contains("the features alone read"), "{err}");
+    sources(["one", "three", "two"]);
     let table = call(nested(&["--nested", "--features", "prosody"]), true);
     assert!(table.contains("leave-one-source-out (3 folds)"), "{table}");
     let row = table

@@ -71,6 +71,11 @@ pub struct Args {
     /// of sources: leave-one-source-out inside).
     #[arg(long, default_value_t = 5, requires = "nested")]
     inner_folds: usize,
+    /// With --nested: choose only among recipes that read the voice no further ahead than this,
+    /// ms, the features' own lookahead included (a stream held back this long can play them:
+    /// the lookahead curve of `nod speak -`).
+    #[arg(long, value_name = "MS", requires = "nested")]
+    max_lookahead_ms: Option<u32>,
 }
 
 /// The `nested` row's choice per fold, then the same choice on the clips `nod train` trains on
@@ -173,6 +178,7 @@ pub fn run(args: &Args) -> Result<()> {
             bail!("--nested trains per fold: add --train, --by-source or --by-speaker");
         }
         cfg.nested = Some(args.inner_folds);
+        cfg.max_lookahead_ms = args.max_lookahead_ms;
     }
     let r = evaluate(&corpus, model.as_ref(), &cfg, &mut |msg| {
         eprintln!("nod: {msg}")

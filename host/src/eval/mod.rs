@@ -72,6 +72,9 @@ pub struct EvalConfig {
     /// The `nested` row ([`nested`]): per fold, a recipe chosen on this many inner folds of its
     /// training sources; `None`: no such row.
     pub nested: Option<usize>,
+    /// The `nested` row's candidates: only those that read the voice no further ahead than
+    /// this, ms (the features' lookahead included); `None`: every one.
+    pub max_lookahead_ms: Option<u32>,
 }
 
 impl EvalConfig {
@@ -93,6 +96,7 @@ impl EvalConfig {
             )),
             accent: Some(crate::model::accent::AccentConfig::DEFAULT),
             nested: None,
+            max_lookahead_ms: None,
         }
     }
 

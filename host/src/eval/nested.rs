@@ -91,6 +91,23 @@ pub fn grid(for_files: bool) -> Vec<Recipe> {
 }
 
 impl Recipe {
+    /// How far ahead of a frame the recipe reads the voice beyond its features' lookahead, ms:
+    /// the advance, and for the former file recipe its taps' reach (played ahead by the
+    /// advance) or its accents', whichever is further.
+    pub fn read_ahead_ms(&self) -> u32 {
+        let beyond = if self.taps_accents {
+            let taps_ms = taps::DEFAULT_FRAMES
+                .iter()
+                .max()
+                .map_or(0, |f| (*f).max(0) as u32)
+                * 10;
+            taps_ms.max(accent::lookahead_ms(&accent::AccentConfig::DEFAULT))
+        } else {
+            0
+        };
+        self.pitch_advance_ms + beyond
+    }
+
     /// A short name for tables.
     pub fn name(&self) -> String {
         if self.taps_accents {
@@ -261,7 +278,15 @@ pub fn choose(
     k: usize,
     fold: usize,
 ) -> Result<Choice, EvalError> {
-    let grid = grid(cfg.features.prosody_lookahead_frames > 0);
+    let features_ms = cfg.features.lookahead_frames() as u32 * 10;
+    let grid: Vec<Recipe> = (grid(cfg.features.prosody_lookahead_frames > 0).into_iter())
+        .filter(|r| (cfg.max_lookahead_ms).is_none_or(|l| features_ms + r.read_ahead_ms() <= l))
+        .collect();
+    if grid.is_empty() {
+        return Err(EvalError::Protocol(format!(
+            "--max-lookahead-ms: the features alone read {features_ms} ms ahead; no recipe fits"
+        )));
+    }
     let folds = inner_folds(clips, k)?;
     let mut scores: Vec<Vec<Scores>> = vec![vec![]; grid.len()];
     let mut windows: Vec<Vec<two_sample::ClipWindows>> = vec![vec![]; grid.len()];
@@ -460,6 +485,13 @@ mod tests {
             );
         }
         let bundled = g.last().expect("one");
+        let accents_ms = accent::lookahead_ms(&accent::AccentConfig::DEFAULT);
+        assert_eq!(bundled.read_ahead_ms(), 150 + accents_ms.max(750));
+        assert!(
+            g.iter()
+                .any(|r| !r.taps_accents && r.read_ahead_ms() == 500)
+        );
+        assert!(live.iter().all(|r| r.read_ahead_ms() == 0));
         assert_eq!(
             bundled.train_flags(),
             "--pitch-taps=-25,0,25,50,75 --pitch-advance-ms 150 --texture-hz 1 --accents"
