@@ -17,11 +17,12 @@ run: setup
 
 ## Every test: formatting, lints, no_std build, the robot build, unit, property and integration
 ## tests. The workspace builds with the simulated head (cargo feature `sim`). The fuzz targets
-## are built while the unit, stress and Python tests run (mostly waiting on real time), then
-## fuzzed.
-test: setup lint robot-build firmware unit-build
+## are built while the stress and Python tests run, then fuzzed. Not beside the unit tests: the
+## hardware twins share one `nod sim` whose limp head sags while a loaded machine is slow to
+## start the next test, and a head that starts outside its limits is a different test.
+test: setup lint robot-build firmware unit
 	@scripts/fuzz --build >target/fuzz-build.log 2>&1 & build=$$!; status=0; \
-	$(MAKE) --no-print-directory unit stress python || status=$$?; \
+	$(MAKE) --no-print-directory stress python || status=$$?; \
 	wait $$build || { echo "the fuzz build failed:"; cat target/fuzz-build.log; exit 1; }; \
 	exit $$status
 	$(MAKE) --no-print-directory fuzz
@@ -63,20 +64,16 @@ firmware:
 ## The test files `stress` runs beside a load are run there, not twice.
 STRESSED := bridge_chain speak
 TEST_FILES := $(filter-out $(STRESSED),$(basename $(notdir $(wildcard tests/*.rs sim/tests/*.rs))))
-## Every test executable, built (the unit tests run them; `make test` builds the fuzz targets
-## after it, not beside it, as both compile on every core).
+## Every test executable, built once (the unit tests run them).
 unit-build:
 	$(CARGO) test --workspace --release --features nod/sim --no-run --quiet
 	$(CARGO) test --manifest-path vendor/dynamixel2/Cargo.toml --release --lib --target-dir target --no-run --quiet
-## The test files on two lanes (scripts/unit_tests), beside them tests/speak.rs's hardware twins
-## through `nod sim`'s pty as through a robot's port; then the patched dynamixel2's own tests,
+## The test files on two lanes (scripts/unit_tests); then tests/speak.rs's hardware twins
+## through `nod sim`'s pty as through a robot's port, and the patched dynamixel2's own tests,
 ## nod's stuffing cases among them (NOD-PATCH.md).
 unit: unit-build
-	@scripts/hardware_twins_on_sim >target/hardware-twins.log 2>&1 & twins=$$!; status=0; \
-	scripts/unit_tests $(addprefix --test ,$(TEST_FILES)) || status=$$?; \
-	if wait $$twins; then tail -n 3 target/hardware-twins.log; \
-	else echo "the hardware twins on the simulated head failed:"; cat target/hardware-twins.log; exit 1; fi; \
-	exit $$status
+	scripts/unit_tests $(addprefix --test ,$(TEST_FILES))
+	scripts/hardware_twins_on_sim
 	$(CARGO) test --manifest-path vendor/dynamixel2/Cargo.toml --release --lib --target-dir target
 
 ## The bridge and speak tests, beside `stress-ng --cpu 4` (a busy robot computer): they must
