@@ -260,7 +260,8 @@ fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
     (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
 }
 
-fn std_dev(a: &[f64]) -> f64 {
+/// Population standard deviation (0 for no values).
+pub(crate) fn std_dev(a: &[f64]) -> f64 {
     let n = a.len().max(1) as f64;
     let m = a.iter().sum::<f64>() / n;
     (a.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n).sqrt()

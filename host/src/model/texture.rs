@@ -19,7 +19,7 @@ use super::neck::{
     DT_S, NeckConfig, TEXTURE_GATE_FEATURE, TEXTURE_TALK_FEATURE, critically_damped_step,
 };
 use crate::corpus::{Angles, Clip};
-use crate::eval::metrics::{speech_frames, stillness_ratio};
+use crate::eval::metrics::{speech_frames, std_dev, stillness_ratio};
 use crate::features::FEATURE_DIM;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
@@ -277,21 +277,12 @@ pub fn fit_amplitude(
 
 /// Standard deviation per axis over the valid frames, degrees.
 fn axis_std(x: &[Angles], valid: &[bool]) -> [f64; 3] {
-    let kept: Vec<&Angles> = x
-        .iter()
-        .zip(valid)
-        .filter(|(_, v)| **v)
-        .map(|(a, _)| a)
-        .collect();
-    let n = kept.len().max(1) as f64;
     std::array::from_fn(|k| {
-        let m = kept.iter().map(|a| f64::from(a[k])).sum::<f64>() / n;
-        (kept
-            .iter()
-            .map(|a| (f64::from(a[k]) - m).powi(2))
-            .sum::<f64>()
-            / n)
-            .sqrt()
+        let kept: Vec<f64> = (x.iter().zip(valid))
+            .filter(|(_, v)| **v)
+            .map(|(a, _)| f64::from(a[k]))
+            .collect();
+        std_dev(&kept)
     })
 }
 
